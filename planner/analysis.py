@@ -1,0 +1,51 @@
+"""Exact analysis of a trajectory: peaks, the limit check and uniform time scaling."""
+from __future__ import annotations
+
+import numpy as np
+
+from .qp import LIMIT_TOLERANCE, QUANTITY_ORDER
+from .trajectory import PiecewisePolynomial
+
+
+def peaks(trajectory: PiecewisePolynomial) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{quantity: (signed value (dof,), instant (dof,))} at max |velocity|, |acceleration|, |jerk|."""
+    return {q: trajectory.peak(r) for q, r in QUANTITY_ORDER.items()}
+
+
+def limits_check(peak: dict, limits: dict[str, np.ndarray]) -> dict | None:
+    """Every (joint, quantity) whose exact peak exceeds its limit, at its worst instant."""
+    if not limits:
+        return None
+    violations = []
+    for q, limit in limits.items():
+        value, at = peak[q]
+        for j in np.flatnonzero(np.abs(value) > limit * (1 + LIMIT_TOLERANCE)):
+            violations.append({"joint": int(j), "quantity": q, "peak": float(value[j]), "limit": float(limit[j]), "time": float(at[j])})
+    return {"satisfied": not violations, "violations": violations}
+
+
+def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tuple[int, str, float] | None]:
+    """Minimal uniform factor k = max_{j,r} (|peak_r| / limit_r)^(1/r) and the binding (joint, quantity, time)."""
+    best, binding = 0.0, None
+    for q, limit in limits.items():
+        value, at = peak[q]
+        k = (np.abs(value) / limit) ** (1.0 / QUANTITY_ORDER[q])
+        j = int(np.argmax(k))
+        if k[j] > best:
+            best, binding = float(k[j]), (j, q, float(at[j]))
+    return best, binding
+
+
+def boundary_notes(trajectory: PiecewisePolynomial) -> list[str]:
+    """Scaling divides boundary velocity by k and acceleration by k^2: say so where they are non-zero."""
+    notes = []
+    for order, name in ((1, "velocity"), (2, "acceleration")):
+        values = trajectory.knot_values(order)
+        scale = max(1.0, float(np.max(np.abs(trajectory.knot_values(0)))))
+        for end, row in (("start", values[0]), ("end", values[-1])):
+            joints = np.flatnonzero(np.abs(row) > 1e-9 * scale)
+            if joints.size:
+                power = "k" if order == 1 else "k^2"
+                listed = ", ".join(f"joint {j}: {row[j]:.6g}" for j in joints.tolist())
+                notes.append(f"{end} {name} is non-zero ({listed}); uniform scaling divides it by {power}")
+    return notes

@@ -1,0 +1,42 @@
+"""Typed errors of the planning library.
+
+Every failure a caller can cause or meet is one of these; the HTTP layer maps them to status codes in one
+place (`api/errors.py`). Each error carries a list of ``{"loc", "msg", "type"}`` entries in the same shape
+as pydantic's, so the service can answer with FastAPI's ``detail`` list.
+"""
+from __future__ import annotations
+
+
+class PlannerError(Exception):
+    """Base class. ``errors`` is a list of {"loc": tuple, "msg": str, "type": str}."""
+
+    kind = "planner_error"
+
+    def __init__(self, message: str, *, loc: tuple = (), errors: list[dict] | None = None):
+        super().__init__(message)
+        self.message = message
+        self.errors = errors if errors is not None else [{"loc": tuple(loc), "msg": message, "type": self.kind}]
+
+
+class InvalidProblem(PlannerError):
+    """The request breaks a rule (type, count, ordering, cap). The message names the field and the rule."""
+
+    kind = "invalid_problem"
+
+
+class InfeasibleProblem(PlannerError):
+    """The problem is well formed but no motion satisfies all of its constraints (e.g. limits)."""
+
+    kind = "infeasible"
+
+
+class SolverFailure(PlannerError):
+    """A numerical backend failed (singular system, non-finite result, solver status not optimal)."""
+
+    kind = "solver_failure"
+
+
+class SolverTimeout(PlannerError):
+    """A solver ran out of its wall-time budget."""
+
+    kind = "solver_timeout"

@@ -1,0 +1,28 @@
+"""4-3-4 pick-and-place (seed 000): lift-off quartic, travel cubic, set-down quartic.
+
+14 coefficients per joint from 14 conditions: start and end states (position, velocity, acceleration),
+positions at t1 and t2 on both sides, and velocity/acceleration continuity at t1 and t2. This direct
+method has no trouble with repeated positions (q0 = q1, q2 = qf), where the closed form of seed 000 does.
+"""
+from __future__ import annotations
+
+from ..qp import CoefficientSpace
+from ..schema import FourThreeFourProblem, broadcast
+
+
+def solve(problem: FourThreeFourProblem):
+    q, dof = problem.knot_positions, problem.dof
+    space = CoefficientSpace(problem.knot_times, [4, 3, 4], dof)
+    space.condition(0, 0, 0, q[0])
+    space.condition(0, 0, 1, broadcast("start_velocity", problem.start_velocity, dof))
+    space.condition(0, 0, 2, broadcast("start_acceleration", problem.start_acceleration, dof))
+    for segment in range(3):
+        if segment:
+            space.condition(segment, 0, 0, q[segment])
+        space.condition(segment, 1, 0, q[segment + 1])
+        if segment < 2:
+            space.match(segment, 1, segment + 1, 0, 1)
+            space.match(segment, 1, segment + 1, 0, 2)
+    space.condition(2, 1, 1, broadcast("end_velocity", problem.end_velocity, dof))
+    space.condition(2, 1, 2, broadcast("end_acceleration", problem.end_acceleration, dof))
+    return space.solve(cost_order=2)

@@ -1,0 +1,161 @@
+"""``plan(body) -> dict``: contract v1 of POST /v1/plan, as a library call.
+
+parse (pydantic, typed errors) -> family solve (coefficient-space QP) -> exact analysis -> response.
+``solve_problem`` returns numpy arrays inside the dict (the service serializes them with orjson);
+``plan`` returns plain JSON types. Both carry the same numbers.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import TypeAdapter, ValidationError
+
+from . import analysis
+from .caps import CAPS
+from .errors import InvalidProblem, SolverFailure
+from .families import SOLVERS
+from .schema import PlanProblem
+from .trajectory import PiecewisePolynomial
+
+DEFAULT_SAMPLES = 101
+_ADAPTER = TypeAdapter(PlanProblem)
+
+
+def validation_errors(error: ValidationError) -> list[dict]:
+    """pydantic errors as [{"loc", "msg", "type"}], the shape of FastAPI's 422 ``detail``."""
+    return [{"loc": tuple(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in error.errors(include_url=False)]
+
+
+def parse_problem(body: dict):
+    """Validate a plan body; raises InvalidProblem naming every broken field and rule."""
+    try:
+        return _ADAPTER.validate_python(body)
+    except ValidationError as error:
+        errors = validation_errors(error)
+        summary = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'body'}: {e['msg']}" for e in errors[:5])
+        raise InvalidProblem(summary, errors=errors) from None
+
+
+def plan(body: dict) -> dict:
+    """Solve a plan body (contract v1) and return the response as plain JSON types."""
+    return to_json_types(solve_problem(parse_problem(body)))
+
+
+def sample_times(problem, start: float, end: float) -> np.ndarray:
+    """Sample instants over [start, end]: `samples` evenly spaced (default 101), or every `sample_period`."""
+    if problem.sample_period is None:
+        return np.linspace(start, end, problem.samples or DEFAULT_SAMPLES)
+    period = problem.sample_period
+    count = math.floor((end - start) / period * (1 + 1e-12)) + 1
+    if count + 1 > CAPS.max_samples or (count + 1) * problem.dof > CAPS.max_sample_values:
+        raise InvalidProblem(
+            f"sample_period {period!r} over the duration {end - start!r} gives {count + 1} samples x {problem.dof} joints, "
+            f"above the caps ({CAPS.max_samples} samples, {CAPS.max_sample_values} values)",
+            loc=("sample_period",),
+        )
+    times = start + period * np.arange(count)
+    if end - times[-1] > 1e-9 * period:
+        times = np.append(times, end)
+    else:
+        times[-1] = end
+    return times
+
+
+def solve_problem(problem) -> dict:
+    """Solve a validated problem; the response dict holds numpy arrays for the large fields."""
+    trajectory, solver = SOLVERS[problem.method](problem)
+    peak = analysis.peaks(trajectory)
+    limits = problem.limit_arrays
+    scaling = None
+    mode = problem.scaling_mode
+    if mode != "none" and limits:
+        factor, binding = analysis.scaling_factor(peak, limits)
+        notes = analysis.boundary_notes(trajectory)
+        if binding is None:  # no motion at all: nothing to scale
+            factor = 1.0
+            notes.append("the motion is stationary: scaling is undefined, the duration is kept")
+        scaled = trajectory.scale_time(factor)
+        if not np.all(np.isfinite(scaled.breaks)):
+            raise InvalidProblem(f"time scaling by {factor:g} overflows the times; check the limits' units", loc=("limits",))
+        scaling = {
+            "factor": factor,
+            "duration": scaled.duration,
+            "binding": None
+            if binding is None
+            else {
+                "joint": binding[0],
+                "quantity": binding[1],
+                "time": binding[2],
+                "scaled_time": float(trajectory.start_time + factor * (binding[2] - trajectory.start_time)),
+            },
+            "applied": mode == "apply",
+            "notes": notes,
+        }
+        if mode == "apply":
+            trajectory = scaled
+            peak = analysis.peaks(trajectory)
+    response = describe(trajectory, problem, peak)
+    response["limits_check"] = analysis.limits_check(peak, limits)
+    response["time_scaling"] = scaling
+    response["solver"] = solver
+    check_finite(response)
+    return response
+
+
+def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
+    """Coefficients, knots, peaks and samples of a trajectory in the problem's basis."""
+    coefficients = trajectory.coefficients_in(problem.basis)
+    breaks = trajectory.breaks
+    segments = [
+        {"start_time": float(breaks[i]), "end_time": float(breaks[i + 1]), "degree": int(d), "coefficients": coefficients[i, :, : d + 1]}
+        for i, d in enumerate(trajectory.degrees.tolist())
+    ]
+    times = sample_times(problem, trajectory.start_time, trajectory.end_time)
+    return {
+        "_coefficients_finite": bool(np.isfinite(coefficients).all()),
+        "method": problem.method,
+        "dof": trajectory.dof,
+        "duration": trajectory.duration,
+        "breaks": breaks,
+        "basis": problem.basis,
+        "segments": segments,
+        "knots": {
+            "time": breaks,
+            "position": trajectory.knot_values(0),
+            "velocity": trajectory.knot_values(1),
+            "acceleration": trajectory.knot_values(2),
+        },
+        "peaks": {
+            q: [{"joint": j, "value": float(v), "time": float(t)} for j, (v, t) in enumerate(zip(*peak[q]))] for q in peak
+        },
+        "samples": {
+            "time": times,
+            "position": trajectory(times, 0),
+            "velocity": trajectory(times, 1),
+            "acceleration": trajectory(times, 2),
+            "jerk": trajectory(times, 3),
+        },
+    }
+
+
+def check_finite(response: dict) -> None:
+    """Raise SolverFailure if any number in the response is NaN or infinite (overflow in the user's units)."""
+    arrays = [response["breaks"], *response["knots"].values(), *response["samples"].values()]
+    ok = all(np.isfinite(a).all() for a in arrays) and response.pop("_coefficients_finite")
+    ok = ok and all(math.isfinite(p["value"]) and math.isfinite(p["time"]) for v in response["peaks"].values() for p in v)
+    if not ok:
+        raise SolverFailure("the result overflows floating point (non-finite numbers); rescale the units of times or positions")
+
+
+def to_json_types(value):
+    """numpy arrays and scalars to lists and floats, recursively."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {k: to_json_types(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_json_types(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

@@ -1,0 +1,320 @@
+"""Coefficient-space QPs shared by every family.
+
+Unknowns are the normalized coefficients of every segment, segment-major (x[offset_i + k] = c_{i,k}).
+Conditions (interpolation, boundary states, continuity) are linear rows that depend on the times only,
+so one factorization serves every joint: the joints are right-hand-side columns. The cost is the exact
+integral of a squared time derivative (block-diagonal Gram matrices).
+
+Every family here has as many conditions as coefficients once the boundary values it leaves free are
+counted as parameters ``z``; so the QP is solved by null-space elimination through one square
+factorization, x = X0 + N z:
+
+- no freedom: x = X0 (direct solve: dense LU when small, SuperLU on the sparse banded matrix otherwise);
+- freedom, no limits: z minimizes the reduced cost (a small dense solve);
+- freedom and limits: z solves a small dense QP whose inequalities bound velocity/acceleration/jerk at
+  collocation points, through CasADi ``conic`` (qpOASES) or qpsolvers (OSQP). Solver objects are cached
+  by problem structure. The result is then checked exactly (root-based peaks); where a limit is still
+  exceeded between collocation points, that bound is tightened by limit/peak and the QP is solved again.
+"""
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+from math import factorial
+
+import numpy as np
+import scipy.sparse as sparse
+import scipy.sparse.linalg as sparse_linalg
+
+from .caps import CAPS
+from .errors import InfeasibleProblem, InvalidProblem, SolverFailure, SolverTimeout
+from .trajectory import PiecewisePolynomial
+
+DENSE_LIMIT = 160  # unknowns up to which a dense LU beats building a sparse one
+COLLOCATION_POINTS = 16  # per segment, ends included, for limit inequalities
+TIGHTENING_ROUNDS = 8
+LIMIT_TOLERANCE = 1e-9  # relative: a peak up to limit * (1 + tol) meets the limit
+QUANTITY_ORDER = {"velocity": 1, "acceleration": 2, "jerk": 3}
+
+
+def _falling(k: np.ndarray, order: int) -> np.ndarray:
+    """k! / (k - order)! for each k (0 where k < order)."""
+    out = np.zeros(k.shape, dtype=float)
+    ok = k >= order
+    out[ok] = [factorial(int(i)) // factorial(int(i) - order) for i in k[ok]]
+    return out
+
+
+@lru_cache(maxsize=64)
+def gram(degree: int, order: int) -> np.ndarray:
+    """(degree+1, degree+1) G with int_0^1 (d^order p / dtau^order)^2 dtau = c^T G c."""
+    k = np.arange(degree + 1)
+    f = _falling(k, order)
+    power = np.maximum(k[:, None] + k[None, :] - 2 * order + 1, 1)
+    g = np.outer(f, f) / power
+    return np.where((k[:, None] >= order) & (k[None, :] >= order), g, 0.0)
+
+
+class CoefficientSpace:
+    """Linear conditions on the coefficients of a piecewise polynomial with fixed breaks.
+
+    breaks: (m+1,) times [s]; degrees: (m,) per-segment degree; dof: number of joints (rhs columns).
+    """
+
+    def __init__(self, breaks: np.ndarray, degrees, dof: int):
+        self.breaks = np.asarray(breaks, dtype=float)
+        self.h = np.diff(self.breaks)
+        m = self.h.size
+        self.degrees = np.broadcast_to(np.asarray(degrees, dtype=int), (m,)).copy()
+        self.width = int(self.degrees.max()) + 1
+        self.offsets = np.concatenate([[0], np.cumsum(self.degrees + 1)[:-1]])
+        self.n_vars = int((self.degrees + 1).sum())
+        self.dof = dof
+        self._cols: list[np.ndarray] = []
+        self._vals: list[np.ndarray] = []
+        self._rhs: list[np.ndarray] = []
+        self._parameter: list[np.ndarray] = []  # per block: True rows take their value from z
+
+    # ----- building conditions -----
+    def _weights(self, segments: np.ndarray, tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+        """(k, width) columns and weights of d^order q / dtau^order at tau (0 or 1) of each segment."""
+        k = np.arange(self.width)
+        w = _falling(k, order) * (tau ** np.maximum(k - order, 0) if tau else (k == order))
+        w = np.where(k[None, :] <= self.degrees[segments][:, None], w[None, :], 0.0)
+        return self.offsets[segments][:, None] + k[None, :], w
+
+    def condition(self, segments, tau: float, order: int, values=None) -> None:
+        """d^order q / dt^order at (segment, tau) equals values (k, dof) or (dof,); None: a free parameter."""
+        segments = np.atleast_1d(np.asarray(segments, dtype=int))
+        cols, w = self._weights(segments, tau, order)
+        scale = self.h[segments] ** order  # row times h^order keeps every entry O(1)
+        self._cols.append(cols)
+        self._vals.append(w)
+        if values is None:
+            self._rhs.append(np.zeros((segments.size, self.dof)))
+            self._parameter.append(np.ones(segments.size, dtype=bool))
+        else:
+            values = np.broadcast_to(np.asarray(values, dtype=float), (segments.size, self.dof))
+            self._rhs.append(values * scale[:, None])
+            self._parameter.append(np.zeros(segments.size, dtype=bool))
+
+    def match(self, left, tau_left: float, right, tau_right: float, order: int) -> None:
+        """d^order q / dt^order equal at (left, tau_left) and (right, tau_right): continuity or wrap-around."""
+        left = np.atleast_1d(np.asarray(left, dtype=int))
+        right = np.atleast_1d(np.asarray(right, dtype=int))
+        cl, wl = self._weights(left, tau_left, order)
+        cr, wr = self._weights(right, tau_right, order)
+        scale = np.minimum(self.h[left], self.h[right]) ** order
+        wl = wl * (scale / self.h[left] ** order)[:, None]
+        wr = wr * (scale / self.h[right] ** order)[:, None]
+        self._cols.append(np.concatenate([cl, cr], axis=1))
+        self._vals.append(np.concatenate([wl, -wr], axis=1))
+        self._rhs.append(np.zeros((left.size, self.dof)))
+        self._parameter.append(np.zeros(left.size, dtype=bool))
+
+    # ----- solving -----
+    def _assemble(self):
+        rows, cols, vals = [], [], []
+        start = 0
+        for c, v in zip(self._cols, self._vals):
+            r = np.repeat(np.arange(start, start + c.shape[0]), c.shape[1])
+            rows.append(r)
+            cols.append(c.ravel())
+            vals.append(v.ravel())
+            start += c.shape[0]
+        rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+        keep = vals != 0
+        return start, rows[keep], cols[keep], vals[keep], np.concatenate(self._rhs), np.concatenate(self._parameter)
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray, str]:
+        """Null-space form of the conditions: X0 (n_vars, dof), N (n_vars, f) with x = X0 + N z; backend."""
+        n_rows, rows, cols, vals, rhs, parameter = self._assemble()
+        if n_rows != self.n_vars:
+            raise SolverFailure(f"internal: {n_rows} conditions for {self.n_vars} coefficients")
+        free = np.flatnonzero(parameter)
+        unit = np.zeros((n_rows, free.size))
+        unit[free, np.arange(free.size)] = 1.0
+        right = np.concatenate([rhs, unit], axis=1)
+        if self.n_vars <= DENSE_LIMIT:
+            matrix = np.zeros((n_rows, n_rows))
+            np.add.at(matrix, (rows, cols), vals)
+            try:
+                solution = np.linalg.solve(matrix, right)
+            except np.linalg.LinAlgError:
+                raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
+            residual = matrix @ solution - right
+            backend = "dense-lu"
+        else:
+            matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n_rows, n_rows))
+            try:
+                lu = sparse_linalg.splu(matrix)
+            except RuntimeError:
+                raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
+            solution = lu.solve(right)
+            residual = matrix @ solution - right
+            backend = "sparse-lu"
+        scale = max(1.0, float(np.max(np.abs(right))))
+        if not np.all(np.isfinite(solution)) or np.max(np.abs(residual), initial=0.0) > 1e-6 * scale:
+            raise SolverFailure("the conditions are numerically singular for these times (check the knot spacing)")
+        return solution[:, : self.dof], solution[:, self.dof :], backend
+
+    def cost_matrix(self, order: int) -> sparse.csr_matrix:
+        """Block-diagonal H with sum_i int (d^order q_i/dt^order)^2 dt = x^T H x."""
+        blocks = [gram(int(d), order) * h ** (1 - 2 * order) for d, h in zip(self.degrees, self.h)]
+        return sparse.block_diag(blocks, format="csr")
+
+    def trajectory(self, x: np.ndarray) -> PiecewisePolynomial:
+        """PiecewisePolynomial from the stacked coefficients x (n_vars, dof)."""
+        m = self.h.size
+        coefficients = np.zeros((m, self.dof, self.width))
+        k = np.arange(self.width)
+        index = self.offsets[:, None] + np.minimum(k[None, :], self.degrees[:, None])
+        values = x[index]  # (m, width, dof)
+        values = np.where((k[None, :] <= self.degrees[:, None])[:, :, None], values, 0.0)
+        coefficients[:] = values.transpose(0, 2, 1)
+        return PiecewisePolynomial(self.breaks, coefficients, self.degrees)
+
+    def solve(self, cost_order: int) -> tuple[PiecewisePolynomial, dict]:
+        """Equality-constrained QP: min sum int (q^(cost_order))^2 dt over the conditions."""
+        started = time.perf_counter()
+        x0, null, backend = self.basis()
+        if null.shape[1]:
+            x0 = x0 + null @ self._reduced_minimizer(x0, null, cost_order)
+            backend += "+reduced-kkt"
+        return self.trajectory(x0), {"backend": backend, "solve_time_s": time.perf_counter() - started}
+
+    def _reduced_minimizer(self, x0: np.ndarray, null: np.ndarray, cost_order: int) -> np.ndarray:
+        h = self.cost_matrix(cost_order)
+        hn = h @ null
+        reduced = null.T @ hn
+        linear = hn.T @ x0
+        if np.linalg.cond(reduced) > 1e12:
+            raise InvalidProblem(
+                f"the cost (order {cost_order} derivative) does not determine the free boundary values; "
+                "choose a higher-order cost or fix more boundary values"
+            )
+        return np.linalg.solve(reduced, -linear)
+
+    def solve_with_limits(self, cost_order: int, limits: dict[str, np.ndarray], backend: str) -> tuple[PiecewisePolynomial, dict]:
+        """Inequality QP: the cost over the conditions, with |q^(r)| <= limit_r at collocation points.
+
+        limits: {quantity: (dof,)}; backend: 'qpoases' or 'osqp'. Raises InfeasibleProblem.
+        """
+        started = time.perf_counter()
+        x0, null, basis_backend = self.basis()
+        free = null.shape[1]
+        if free == 0:
+            trajectory = self.trajectory(x0)
+            _raise_if_violated(trajectory, limits, "the knots and boundary values leave no freedom, and")
+            return trajectory, {"backend": basis_backend, "solve_time_s": time.perf_counter() - started}
+        h = self.cost_matrix(cost_order)
+        hn = h @ null
+        reduced = null.T @ hn
+        reduced = 0.5 * (reduced + reduced.T)
+        linear = hn.T @ x0  # (f, dof)
+        rows, orders = self._collocation(limits)
+        g = rows @ null  # (c, f)
+        offset = rows @ x0  # (c, dof)
+        tighten = {q: np.ones(self.dof) for q in orders}
+        count = rows.shape[0] // len(orders)
+        z = np.zeros((free, self.dof))
+        for _ in range(TIGHTENING_ROUNDS):
+            for j in range(self.dof):
+                bound = np.concatenate([np.full(count, limits[q][j] * tighten[q][j]) for q in orders])
+                z[:, j] = _solve_small_qp(backend, 2 * reduced, 2 * linear[:, j], g, -bound - offset[:, j], bound - offset[:, j])
+            trajectory = self.trajectory(x0 + null @ z)
+            worst = 1.0
+            for q in orders:
+                value, _ = trajectory.peak(QUANTITY_ORDER[q])
+                ratio = np.abs(value) / limits[q]
+                worst = max(worst, float(ratio.max()))
+                over = ratio > 1 + LIMIT_TOLERANCE
+                tighten[q][over] /= ratio[over]
+            if worst <= 1 + LIMIT_TOLERANCE:
+                name = "casadi-qpoases" if backend == "qpoases" else "qpsolvers-osqp"
+                return trajectory, {"backend": f"{basis_backend}+{name}", "solve_time_s": time.perf_counter() - started}
+        raise InfeasibleProblem(
+            f"enforce_limits: the QP meets the limits only at collocation points; after {TIGHTENING_ROUNDS} "
+            "tightening rounds a limit is still exceeded between them"
+        )
+
+    def _collocation(self, limits: dict[str, np.ndarray]):
+        """Sparse rows evaluating each limited quantity at COLLOCATION_POINTS per segment (time units)."""
+        tau = np.linspace(0.0, 1.0, COLLOCATION_POINTS)
+        m = self.h.size
+        k = np.arange(self.width)
+        blocks, orders = [], []
+        for q in ("velocity", "acceleration", "jerk"):
+            if q not in limits:
+                continue
+            r = QUANTITY_ORDER[q]
+            w = _falling(k, r)[None, :] * tau[:, None] ** np.maximum(k - r, 0)[None, :]  # (P, width)
+            seg = np.repeat(np.arange(m), COLLOCATION_POINTS)
+            vals = w[np.tile(np.arange(COLLOCATION_POINTS), m)] / self.h[seg][:, None] ** r
+            vals = np.where(k[None, :] <= self.degrees[seg][:, None], vals, 0.0)
+            cols = self.offsets[seg][:, None] + k[None, :]
+            row_index = np.repeat(np.arange(seg.size), self.width)
+            blocks.append(sparse.csr_matrix((vals.ravel(), (row_index, cols.ravel())), shape=(seg.size, self.n_vars)))
+            orders.append(q)
+        return sparse.vstack(blocks, format="csr"), orders
+
+
+def _raise_if_violated(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray], prefix: str) -> None:
+    for q, limit in limits.items():
+        value, at = trajectory.peak(QUANTITY_ORDER[q])
+        ratio = np.abs(value) / limit
+        j = int(np.argmax(ratio))
+        if ratio[j] > 1 + LIMIT_TOLERANCE:
+            raise InfeasibleProblem(
+                f"enforce_limits: {prefix} joint {j} reaches |{q}| {abs(value[j]):.6g} > {limit[j]:.6g} at t={at[j]:.6g}; "
+                "lengthen the times, leave boundary values free (null), or use time_scaling"
+            )
+
+
+@lru_cache(maxsize=32)
+def _conic(free: int, constraints: int):
+    """A cached CasADi qpOASES conic for a dense QP with `free` unknowns and `constraints` rows."""
+    import casadi
+
+    return casadi.conic(
+        "limits_qp",
+        "qpoases",
+        {"h": casadi.Sparsity.dense(free, free), "a": casadi.Sparsity.dense(constraints, free)},
+        {"printLevel": "none", "error_on_fail": False, "CPUtime": CAPS.qp_max_wall_time_s, "nWSR": 100000},
+    )
+
+
+def _solve_small_qp(backend: str, hessian, gradient, a, lower, upper) -> np.ndarray:
+    """min 1/2 z'Hz + g'z s.t. lower <= a z <= upper. Raises InfeasibleProblem / SolverTimeout."""
+    if backend == "qpoases":
+        solver = _conic(hessian.shape[0], a.shape[0])
+        result = solver(h=hessian, g=gradient, a=a, lba=lower, uba=upper)
+        stats = solver.stats()
+        if not stats.get("success", False):
+            status = str(stats.get("return_status", "unknown"))
+            if "time" in status.lower() or "cpu" in status.lower():
+                raise SolverTimeout(f"enforce_limits: qpOASES ran out of its {CAPS.qp_max_wall_time_s} s budget")
+            raise InfeasibleProblem(f"enforce_limits: no motion through the given knots and times meets the limits (qpOASES: {status})")
+        return np.asarray(result["x"]).ravel()
+    import qpsolvers
+
+    problem = qpsolvers.Problem(hessian, gradient, np.vstack([a, -a]), np.concatenate([upper, -lower]))
+    solution = qpsolvers.solve_problem(
+        problem, solver="osqp", eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000, time_limit=CAPS.qp_max_wall_time_s
+    )
+    if not solution.found or solution.x is None:
+        raise InfeasibleProblem("enforce_limits: no motion through the given knots and times meets the limits (OSQP found none)")
+    return np.asarray(solution.x, dtype=float)
+
+
+_warm = False
+
+
+def warm_up() -> None:
+    """Load the CasADi qpOASES plugin and OSQP once (20-35 ms on first use), not per request."""
+    global _warm
+    if _warm:
+        return
+    _solve_small_qp("qpoases", np.eye(1), np.zeros(1), np.ones((1, 1)), np.array([-1.0]), np.array([1.0]))
+    _solve_small_qp("osqp", np.eye(1), np.zeros(1), np.ones((1, 1)), np.array([-1.0]), np.array([1.0]))
+    _warm = True

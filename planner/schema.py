@@ -1,0 +1,310 @@
+"""Request models of contract v1 (pydantic v2): one model per problem family, discriminated by ``method``.
+
+The models validate everything a problem can get wrong, with messages that name the field and the rule,
+and leave normalized numpy arrays behind (``problem.knot_times``, ``problem.knot_positions``, ...), so the families
+never re-check their input. The HTTP service uses the same models as its request schema.
+
+Units are the caller's, used consistently (the seeds use degrees and seconds). A joint-valued field is a
+number for one joint or a list of ``dof`` numbers; in boundary values and limits a single number applies
+to every joint. Joints are numbered from 0.
+"""
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, PrivateAttr, Strict, model_validator
+from pydantic_core import PydanticCustomError
+
+from .caps import CAPS
+
+Number = Annotated[
+    float,
+    Strict(),
+    AllowInfNan(False),
+    Field(ge=-CAPS.max_abs_value, le=CAPS.max_abs_value, description="A finite number (not a string or boolean)."),
+]
+PositiveNumber = Annotated[
+    float, Strict(), AllowInfNan(False), Field(gt=0, le=CAPS.max_abs_value, description="A finite number > 0.")
+]
+JointVector = Annotated[list[Number], Field(min_length=1, max_length=CAPS.max_joints)]
+JointValues = Union[Number, JointVector]
+PositiveJointValues = Union[PositiveNumber, Annotated[list[PositiveNumber], Field(min_length=1, max_length=CAPS.max_joints)]]
+StrictInt = Annotated[int, Strict()]
+
+QUANTITIES = ("velocity", "acceleration", "jerk")
+
+
+def _fail(kind: str, message: str) -> PydanticCustomError:
+    return PydanticCustomError(kind, message)
+
+
+def joint_rows(field: str, entries: list) -> np.ndarray:
+    """A list of joint values (numbers, or lists of equal length) as an (N, dof) array."""
+    scalar = [not isinstance(e, list) for e in entries]
+    if all(scalar):
+        return np.asarray(entries, dtype=float).reshape(-1, 1)
+    if any(scalar):
+        first = scalar.index(not scalar[0])
+        raise _fail("joint_count", f"{field}: entries mix numbers and lists ({field}[0] and {field}[{first}]); use lists of one value per joint everywhere")
+    dof = len(entries[0])
+    for i, e in enumerate(entries):
+        if len(e) != dof:
+            raise _fail("joint_count", f"{field}[{i}] has {len(e)} joint values but {field}[0] has {dof}; every entry needs one value per joint")
+    return np.asarray(entries, dtype=float)
+
+
+def broadcast(field: str, value: Any, dof: int) -> np.ndarray:
+    """A joint-valued field as a (dof,) array: a number applies to every joint, a list needs dof entries."""
+    if isinstance(value, list):
+        if len(value) != dof:
+            raise _fail("joint_count", f"{field} has {len(value)} joint values but the problem has {dof} joints")
+        return np.asarray(value, dtype=float)
+    return np.full(dof, float(value))
+
+
+def check_times(times: list[float]) -> np.ndarray:
+    t = np.asarray(times, dtype=float)
+    steps = np.diff(t)
+    bad = np.flatnonzero(steps <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        raise _fail("times_order", f"times must be strictly increasing: times[{i}]={t[i]!r} <= times[{i - 1}]={t[i - 1]!r}")
+    duration = t[-1] - t[0]
+    tiny = np.flatnonzero(steps < CAPS.min_interval_fraction * duration)
+    if tiny.size:
+        i = int(tiny[0]) + 1
+        raise _fail(
+            "times_spacing",
+            f"times[{i}]-times[{i - 1}]={steps[i - 1]!r} is too close: every interval must be at least "
+            f"{CAPS.min_interval_fraction:g} of the duration {duration!r}",
+        )
+    return t
+
+
+class Limits(BaseModel):
+    """Symmetric joint limits |q^(r)(t)| <= limit, in the caller's units per second^r."""
+
+    model_config = ConfigDict(extra="forbid")
+    velocity: PositiveJointValues | None = Field(None, description="Max |velocity| per joint (units/s).")
+    acceleration: PositiveJointValues | None = Field(None, description="Max |acceleration| per joint (units/s^2).")
+    jerk: PositiveJointValues | None = Field(None, description="Max |jerk| per joint (units/s^3).")
+
+
+class _Problem(BaseModel):
+    """Fields common to every family."""
+
+    model_config = ConfigDict(extra="forbid")
+    limits: Limits | None = Field(None, description="Joint limits to check against (and to scale time to).")
+    samples: StrictInt | None = Field(
+        None, ge=2, le=CAPS.max_samples, description="Number of evenly spaced sample instants (default 101)."
+    )
+    sample_period: PositiveNumber | None = Field(None, description="Sample every this many seconds instead (the end is always included).")
+    basis: Literal["local", "normalized", "absolute"] = Field(
+        "local",
+        description="Power basis of the returned coefficients: local (t - t_i), normalized ((t - t_i)/h_i) or absolute (t).",
+    )
+    time_scaling: Literal["report", "apply", "none"] | None = Field(
+        None,
+        description="Uniform time scaling to the limits: report the factor (default with limits), apply it, or none.",
+    )
+
+    _times: np.ndarray = PrivateAttr()
+    _positions: np.ndarray = PrivateAttr()
+    _limits: dict = PrivateAttr(default_factory=dict)
+
+    # --- normalized views, valid after validation ---
+    @property
+    def knot_times(self) -> np.ndarray:
+        """(N,) knot times [s]."""
+        return self._times
+
+    @property
+    def knot_positions(self) -> np.ndarray:
+        """(N, dof) knot positions."""
+        return self._positions
+
+    @property
+    def dof(self) -> int:
+        return self._positions.shape[1]
+
+    @property
+    def limit_arrays(self) -> dict[str, np.ndarray]:
+        """{quantity: (dof,) limit} for the limits given."""
+        return self._limits
+
+    @property
+    def scaling_mode(self) -> str:
+        if self.time_scaling is not None:
+            return self.time_scaling
+        return "report" if self._limits else "none"
+
+    def _finish(self, times: list[float], positions: list) -> None:
+        """Common cross-field checks; families call this from their validators."""
+        self._times = check_times(times)
+        if len(positions) != len(times):
+            raise _fail("count", f"positions has {len(positions)} entries but times has {len(times)}; give one position per time")
+        self._positions = joint_rows("positions", positions)
+        n, dof = self._positions.shape
+        if n * dof > CAPS.max_knots_x_joints:
+            raise _fail("cap", f"knots x joints = {n}x{dof} = {n * dof} is above the cap {CAPS.max_knots_x_joints}")
+        if self.samples is not None and self.sample_period is not None:
+            raise _fail("samples", "give samples or sample_period, not both")
+        if self.samples is not None and self.samples * dof > CAPS.max_sample_values:
+            raise _fail("cap", f"samples x joints = {self.samples}x{dof} is above the cap {CAPS.max_sample_values}")
+        if self.limits is not None:
+            for q in QUANTITIES:
+                value = getattr(self.limits, q)
+                if value is not None:
+                    self._limits[q] = broadcast(f"limits.{q}", value, dof)
+        if self.time_scaling in ("report", "apply") and not self._limits:
+            raise _fail("time_scaling", f"time_scaling '{self.time_scaling}' needs limits (velocity, acceleration or jerk)")
+
+    def value_or_free(self, field: str, dof: int) -> np.ndarray | None:
+        """A joint-valued boundary field as (dof,), or None when it is null (left free)."""
+        value = getattr(self, field)
+        return None if value is None else broadcast(field, value, dof)
+
+
+class FourThreeFourProblem(_Problem):
+    """4-3-4 pick-and-place: lift-off (degree 4), travel (degree 3), set-down (degree 4), C2 at t1 and t2."""
+
+    method: Literal["four_three_four"]
+    times: Annotated[list[Number], Field(min_length=4, max_length=4, description="[t0, t1, t2, tf] in s, strictly increasing.")]
+    positions: Annotated[list[JointValues], Field(min_length=4, max_length=4, description="[q0, q1, q2, qf].")]
+    start_velocity: JointValues = 0.0
+    start_acceleration: JointValues = 0.0
+    end_velocity: JointValues = 0.0
+    end_acceleration: JointValues = 0.0
+
+    @model_validator(mode="after")
+    def _validate(self):
+        self._finish(self.times, self.positions)
+        for f in ("start_velocity", "start_acceleration", "end_velocity", "end_acceleration"):
+            broadcast(f, getattr(self, f), self.dof)
+        return self
+
+
+class CubicSplineProblem(_Problem):
+    """Interpolating C2 cubic spline through N timed knots."""
+
+    method: Literal["cubic_spline"]
+    times: Annotated[list[Number], Field(min_length=2, max_length=CAPS.max_knots, description="N >= 2 knot times in s, strictly increasing.")]
+    positions: Annotated[list[JointValues], Field(min_length=2, max_length=CAPS.max_knots, description="N knot positions.")]
+    boundary: Literal["clamped", "natural", "periodic"] = Field(
+        "clamped",
+        description="clamped: given end velocities; natural: zero end accelerations; periodic: velocity and acceleration wrap around (first and last positions equal).",
+    )
+    start_velocity: JointValues = Field(0.0, description="Clamped start velocity (units/s).")
+    end_velocity: JointValues = Field(0.0, description="Clamped end velocity (units/s).")
+
+    @model_validator(mode="after")
+    def _validate(self):
+        self._finish(self.times, self.positions)
+        for f in ("start_velocity", "end_velocity"):
+            broadcast(f, getattr(self, f), self.dof)
+        if self.boundary != "clamped" and ({"start_velocity", "end_velocity"} & self.model_fields_set):
+            raise _fail("boundary", f"start_velocity/end_velocity apply to boundary 'clamped' only, not '{self.boundary}'")
+        if self.boundary == "periodic":
+            first, last = self._positions[0], self._positions[-1]
+            scale = max(1.0, float(np.max(np.abs(self._positions))))
+            bad = np.flatnonzero(np.abs(first - last) > 1e-12 * scale)
+            if bad.size:
+                j = int(bad[0])
+                raise _fail(
+                    "periodic",
+                    f"boundary 'periodic' needs the last position equal to the first: joint {j} has positions[0]={first[j]!r} and positions[-1]={last[j]!r}",
+                )
+        return self
+
+
+class BoundaryState(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    position: JointValues
+    velocity: JointValues = 0.0
+    acceleration: JointValues = 0.0
+
+
+class QuinticProblem(_Problem):
+    """Quintic polynomial between two full states (position, velocity, acceleration)."""
+
+    method: Literal["quintic"]
+    times: Annotated[list[Number], Field(min_length=2, max_length=2, description="[t0, tf] in s.")]
+    start: BoundaryState
+    goal: BoundaryState
+
+    @model_validator(mode="after")
+    def _validate(self):
+        self._finish(self.times, [self.start.position, self.goal.position])
+        for name in ("start", "goal"):
+            state = getattr(self, name)
+            for f in ("velocity", "acceleration"):
+                broadcast(f"{name}.{f}", getattr(state, f), self.dof)
+        return self
+
+
+class ViaPointsProblem(_Problem):
+    """Spline through start, via points and goal: degree 3 (C2) or 5 (C4), with an optional limit QP.
+
+    A boundary velocity or acceleration set to null is left free: the cost chooses it. When absent,
+    velocities default to 0 and accelerations to 0 for degree 5 and free for degree 3 (a C2 cubic spline
+    has no room for them once the end velocities are fixed).
+    """
+
+    method: Literal["via_points"]
+    times: Annotated[list[Number], Field(min_length=2, max_length=CAPS.max_knots, description="Times of start, vias and goal in s.")]
+    positions: Annotated[list[JointValues], Field(min_length=2, max_length=CAPS.max_knots, description="Start, via and goal positions.")]
+    degree: Literal[3, 5] = Field(3, description="3: cubic, C2. 5: quintic, C4.")
+    minimize: Literal["acceleration", "jerk", "snap"] | None = Field(
+        None, description="Integral of the squared derivative to minimize where constraints leave freedom (default acceleration for degree 3, jerk for 5)."
+    )
+    start_velocity: JointValues | None = 0.0
+    end_velocity: JointValues | None = 0.0
+    start_acceleration: JointValues | None = None
+    end_acceleration: JointValues | None = None
+    enforce_limits: Annotated[bool, Strict()] = Field(False, description="Solve a QP with the limits as inequality constraints.")
+    qp_solver: Literal["qpoases", "osqp"] = Field("qpoases", description="Backend of the limit QP: CasADi conic qpOASES, or OSQP through qpsolvers.")
+
+    @property
+    def cost_order(self) -> int:
+        name = self.minimize or ("acceleration" if self.degree == 3 else "jerk")
+        return {"acceleration": 2, "jerk": 3, "snap": 4}[name]
+
+    def boundary_state(self) -> dict[str, np.ndarray | None]:
+        """{field: (dof,) or None (free)} for the four boundary derivatives."""
+        out = {}
+        for f in ("start_velocity", "end_velocity", "start_acceleration", "end_acceleration"):
+            if f.endswith("acceleration") and f not in self.model_fields_set:
+                out[f] = np.zeros(self.dof) if self.degree == 5 else None
+            else:
+                out[f] = self.value_or_free(f, self.dof)
+        return out
+
+    @model_validator(mode="after")
+    def _validate(self):
+        self._finish(self.times, self.positions)
+        state = self.boundary_state()
+        m = len(self.times) - 1
+        n_cons = 2 * m + (self.degree - 1) * (m - 1) + sum(v is not None for v in state.values())
+        n_vars = (self.degree + 1) * m
+        if n_cons > n_vars:
+            given = [f for f, v in state.items() if v is not None]
+            raise _fail(
+                "over_determined",
+                f"via_points degree {self.degree} has {n_vars} coefficients per joint but {n_cons} conditions with "
+                f"{', '.join(given)} imposed; leave some boundary values free (null) or use degree 5",
+            )
+        if self.degree == 3 and self.minimize == "snap":
+            raise _fail("minimize", "minimize 'snap' is identically zero for degree 3; use acceleration or jerk")
+        if self.enforce_limits:
+            if not self._limits:
+                raise _fail("enforce_limits", "enforce_limits needs limits (velocity, acceleration or jerk)")
+            if len(self.times) > CAPS.max_qp_knots:
+                raise _fail("cap", f"enforce_limits accepts at most {CAPS.max_qp_knots} knots, got {len(self.times)}")
+        return self
+
+
+PlanProblem = Annotated[
+    Union[FourThreeFourProblem, CubicSplineProblem, QuinticProblem, ViaPointsProblem],
+    Field(discriminator="method"),
+]
