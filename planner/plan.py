@@ -96,10 +96,12 @@ def solve_problem(problem) -> dict:
             trajectory = scaled
             peak = analysis.peaks(trajectory)
     response = describe(trajectory, problem, peak)
+    check_finite(response)
+    if problem.profile_format == "ros":
+        response["samples"] = ros_points(response["samples"], trajectory.start_time, problem.joint_names or [f"joint_{j}" for j in range(trajectory.dof)])
     response["limits_check"] = analysis.limits_check(peak, limits)
     response["time_scaling"] = scaling
     response["solver"] = solver
-    check_finite(response)
     return response
 
 
@@ -136,6 +138,26 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
             "acceleration": trajectory(times, 2),
             "jerk": trajectory(times, 3),
         },
+    }
+
+
+def ros_points(samples: dict, start: float, joint_names: list[str]) -> dict:
+    """Samples as trajectory_msgs/JointTrajectory: joint_names and points with time_from_start {sec, nanosec}."""
+    offset = samples["time"] - start
+    nanoseconds = np.rint(offset * 1e9).astype(np.int64)
+    sec, nanosec = np.divmod(nanoseconds, 1_000_000_000)
+    position, velocity, acceleration = samples["position"].tolist(), samples["velocity"].tolist(), samples["acceleration"].tolist()
+    return {
+        "joint_names": list(joint_names),
+        "points": [
+            {
+                "positions": position[i],
+                "velocities": velocity[i],
+                "accelerations": acceleration[i],
+                "time_from_start": {"sec": int(sec[i]), "nanosec": int(nanosec[i])},
+            }
+            for i in range(offset.size)
+        ],
     }
 
 

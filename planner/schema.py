@@ -108,6 +108,13 @@ class _Problem(BaseModel):
         None,
         description="Uniform time scaling to the limits: report the factor (default with limits), apply it, or none.",
     )
+    profile_format: Literal["columns", "ros"] = Field(
+        "columns",
+        description="columns: samples as time/position/velocity/acceleration/jerk rows; ros: trajectory_msgs/JointTrajectory-style points.",
+    )
+    joint_names: Annotated[list[Annotated[str, Field(min_length=1, max_length=64)]], Field(max_length=CAPS.max_joints)] | None = Field(
+        None, description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'."
+    )
 
     _times: np.ndarray = PrivateAttr()
     _positions: np.ndarray = PrivateAttr()
@@ -157,6 +164,8 @@ class _Problem(BaseModel):
                 value = getattr(self.limits, q)
                 if value is not None:
                     self._limits[q] = broadcast(f"limits.{q}", value, dof)
+        if self.joint_names is not None and len(self.joint_names) != dof:
+            raise _fail("joint_count", f"joint_names has {len(self.joint_names)} names but the problem has {dof} joints")
         if self.time_scaling in ("report", "apply") and not self._limits:
             raise _fail("time_scaling", f"time_scaling '{self.time_scaling}' needs limits (velocity, acceleration or jerk)")
 
