@@ -69,15 +69,15 @@ def check_times(times: list[float]) -> np.ndarray:
     bad = np.flatnonzero(steps <= 0)
     if bad.size:
         i = int(bad[0]) + 1
-        raise _fail("times_order", f"times must be strictly increasing: times[{i}]={t[i]!r} <= times[{i - 1}]={t[i - 1]!r}")
+        raise _fail("times_order", f"times must be strictly increasing: times[{i}]={float(t[i])!r} <= times[{i - 1}]={float(t[i - 1])!r}")
     duration = t[-1] - t[0]
     tiny = np.flatnonzero(steps < CAPS.min_interval_fraction * duration)
     if tiny.size:
         i = int(tiny[0]) + 1
         raise _fail(
             "times_spacing",
-            f"times[{i}]-times[{i - 1}]={steps[i - 1]!r} is too close: every interval must be at least "
-            f"{CAPS.min_interval_fraction:g} of the duration {duration!r}",
+            f"times[{i}]-times[{i - 1}]={float(steps[i - 1])!r} is too close: every interval must be at least "
+            f"{CAPS.min_interval_fraction:g} of the duration {float(duration)!r}",
         )
     return t
 
@@ -244,6 +244,9 @@ class QuinticProblem(_Problem):
 
     @model_validator(mode="after")
     def _validate(self):
+        dof = [len(p) if isinstance(p, list) else 1 for p in (self.start.position, self.goal.position)]
+        if dof[0] != dof[1] or isinstance(self.start.position, list) != isinstance(self.goal.position, list):
+            raise _fail("joint_count", f"goal.position has {dof[1]} joint values but start.position has {dof[0]}; both need one value per joint")
         self._finish(self.times, [self.start.position, self.goal.position])
         for name in ("start", "goal"):
             state = getattr(self, name)
