@@ -34,9 +34,16 @@ def _solve(args) -> int:
 
 
 def _serve(args) -> int:
+    """uvicorn on api.app:app; options left out default to PLANNER_HOST/PORT/WORKERS/LOG_LEVEL, then 127.0.0.1:8000, 1, info."""
+    import os
+
     import uvicorn
 
-    uvicorn.run("api.app:app", host=args.host, port=args.port, workers=args.workers, log_level=args.log_level)
+    host = args.host or os.environ.get("PLANNER_HOST", "127.0.0.1")
+    port = args.port if args.port is not None else int(os.environ.get("PLANNER_PORT", "8000"))
+    workers = args.workers if args.workers is not None else int(os.environ.get("PLANNER_WORKERS", "1"))
+    log_level = args.log_level or os.environ.get("PLANNER_LOG_LEVEL", "info")
+    uvicorn.run("api.app:app", host=host, port=port, workers=workers, log_level=log_level)
     return 0
 
 
@@ -48,10 +55,10 @@ def main(argv: list[str] | None = None) -> int:
     solve.add_argument("--json", action="store_true", help="print the exact API response on one line")
     solve.set_defaults(run=_solve)
     serve = sub.add_parser("serve", help="start the HTTP service (uvicorn)")
-    serve.add_argument("--host", default="127.0.0.1")
-    serve.add_argument("--port", type=int, default=8000)
-    serve.add_argument("--workers", type=int, default=1)
-    serve.add_argument("--log-level", default="info")
+    serve.add_argument("--host", help="bind address (env PLANNER_HOST, default 127.0.0.1)")
+    serve.add_argument("--port", type=int, help="port (env PLANNER_PORT, default 8000)")
+    serve.add_argument("--workers", type=int, help="worker processes (env PLANNER_WORKERS, default 1)")
+    serve.add_argument("--log-level", help="uvicorn log level (env PLANNER_LOG_LEVEL, default info)")
     serve.set_defaults(run=_serve)
     args = parser.parse_args(argv)
     return args.run(args)

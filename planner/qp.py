@@ -18,7 +18,12 @@ factorization, x = X0 + N z:
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import threading
 import time
+import warnings
 from functools import lru_cache
 from math import factorial
 
@@ -271,17 +276,36 @@ def _raise_if_violated(trajectory: PiecewisePolynomial, limits: dict[str, np.nda
             )
 
 
+_STDOUT_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _silenced_stdout():
+    """Send file descriptor 1 to /dev/null: qpOASES prints a licence banner from C++ per instance."""
+    with _STDOUT_LOCK:
+        sys.stdout.flush()
+        saved = os.dup(1)
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 1)
+            yield
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+
+
 @lru_cache(maxsize=32)
 def _conic(free: int, constraints: int):
     """A cached CasADi qpOASES conic for a dense QP with `free` unknowns and `constraints` rows."""
     import casadi
 
-    return casadi.conic(
-        "limits_qp",
-        "qpoases",
-        {"h": casadi.Sparsity.dense(free, free), "a": casadi.Sparsity.dense(constraints, free)},
-        {"printLevel": "none", "error_on_fail": False, "CPUtime": CAPS.qp_max_wall_time_s, "nWSR": 100000},
-    )
+    with _silenced_stdout():
+        return casadi.conic(
+            "limits_qp",
+            "qpoases",
+            {"h": casadi.Sparsity.dense(free, free), "a": casadi.Sparsity.dense(constraints, free)},
+            {"printLevel": "none", "error_on_fail": False, "CPUtime": CAPS.qp_max_wall_time_s, "nWSR": 100000},
+        )
 
 
 def _solve_small_qp(backend: str, hessian, gradient, a, lower, upper) -> np.ndarray:
@@ -298,10 +322,14 @@ def _solve_small_qp(backend: str, hessian, gradient, a, lower, upper) -> np.ndar
         return np.asarray(result["x"]).ravel()
     import qpsolvers
 
-    problem = qpsolvers.Problem(hessian, gradient, np.vstack([a, -a]), np.concatenate([upper, -lower]))
-    solution = qpsolvers.solve_problem(
-        problem, solver="osqp", eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000, time_limit=CAPS.qp_max_wall_time_s
+    problem = qpsolvers.Problem(
+        sparse.csc_matrix(hessian), gradient, sparse.csc_matrix(np.vstack([a, -a])), np.concatenate([upper, -lower])
     )
+    with warnings.catch_warnings():  # osqp 1.x announces a future default of raise_error; we check `found`
+        warnings.simplefilter("ignore", PendingDeprecationWarning)
+        solution = qpsolvers.solve_problem(
+            problem, solver="osqp", eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000, time_limit=CAPS.qp_max_wall_time_s
+        )
     if not solution.found or solution.x is None:
         raise InfeasibleProblem("enforce_limits: no motion through the given knots and times meets the limits (OSQP found none)")
     return np.asarray(solution.x, dtype=float)

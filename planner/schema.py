@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, PrivateAttr, Strict, model_validator
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Strict, Tag, model_validator
 from pydantic_core import PydanticCustomError
 
 from .caps import CAPS
@@ -27,9 +27,25 @@ Number = Annotated[
 PositiveNumber = Annotated[
     float, Strict(), AllowInfNan(False), Field(gt=0, le=CAPS.max_abs_value, description="A finite number > 0.")
 ]
+
+
+def _number_or_list(value: Any) -> str:
+    return "list" if isinstance(value, list) else "number"
+
+
 JointVector = Annotated[list[Number], Field(min_length=1, max_length=CAPS.max_joints)]
-JointValues = Union[Number, JointVector]
-PositiveJointValues = Union[PositiveNumber, Annotated[list[PositiveNumber], Field(min_length=1, max_length=CAPS.max_joints)]]
+JointValues = Annotated[
+    Union[Annotated[Number, Tag("number")], Annotated[JointVector, Tag("list")]],
+    Discriminator(_number_or_list),
+    Field(description="One number for one joint (or for every joint), or a list with one number per joint."),
+]
+PositiveJointValues = Annotated[
+    Union[
+        Annotated[PositiveNumber, Tag("number")],
+        Annotated[list[PositiveNumber], Field(min_length=1, max_length=CAPS.max_joints), Tag("list")],
+    ],
+    Discriminator(_number_or_list),
+]
 StrictInt = Annotated[int, Strict()]
 
 QUANTITIES = ("velocity", "acceleration", "jerk")

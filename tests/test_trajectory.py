@@ -1,0 +1,128 @@
+"""The trajectory type: evaluation against scipy PPoly, exact peaks against dense sampling, continuity."""
+import numpy as np
+import pytest
+from scipy.interpolate import PPoly
+
+import planner
+from planner.trajectory import PiecewisePolynomial, unit_interval_roots
+
+
+def random_trajectory(rng, m=6, dof=3, degree=5):
+    breaks = np.cumsum(np.concatenate([[rng.uniform(-1, 1)], 10 ** rng.uniform(-1, 1, m)]))
+    return PiecewisePolynomial(breaks, rng.normal(size=(m, dof, degree + 1)) * 10)
+
+
+def as_ppoly(trajectory, joint):
+    """The same trajectory as a scipy PPoly in local time (descending coefficients)."""
+    local = trajectory.coefficients_in("local")[:, joint, ::-1].T
+    return PPoly(local, trajectory.breaks)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_evaluation_matches_ppoly(seed):
+    rng = np.random.default_rng(seed)
+    trajectory = random_trajectory(rng)
+    t = np.linspace(trajectory.start_time, trajectory.end_time, 777)
+    for joint in range(trajectory.dof):
+        reference = as_ppoly(trajectory, joint)
+        for derivative in range(4):
+            np.testing.assert_allclose(trajectory(t, derivative)[:, joint], reference(t, derivative), rtol=1e-9, atol=1e-9 * np.abs(reference(t, derivative)).max())
+
+
+def one_sided_values(trajectory, t, derivative):
+    """Values at t from every segment whose closed interval holds t (both sides at a break): list of (dof,)."""
+    d = trajectory.derivative_coefficients(derivative)
+    out = []
+    for i in range(trajectory.segment_count):
+        if trajectory.breaks[i] <= t <= trajectory.breaks[i + 1]:
+            tau = (t - trajectory.breaks[i]) / trajectory.intervals[i]
+            out.append(np.polynomial.polynomial.polyval(tau, d[i].T))
+    return out
+
+
+@pytest.mark.parametrize("seed", range(20))
+@pytest.mark.parametrize("degree", [3, 4, 5])
+def test_exact_peaks_bound_dense_samples(seed, degree):
+    rng = np.random.default_rng(1000 + seed)
+    trajectory = random_trajectory(rng, m=int(rng.integers(1, 8)), dof=int(rng.integers(1, 4)), degree=degree)
+    # 2001 samples inside every segment, each segment evaluated on its own closed interval
+    tau = np.linspace(0, 1, 2001)
+    for derivative in (1, 2, 3):
+        value, at = trajectory.peak(derivative)
+        d = trajectory.derivative_coefficients(derivative)
+        dense = np.abs(np.polynomial.polynomial.polyval(tau, d.reshape(-1, d.shape[2]).T).reshape(d.shape[0], d.shape[1], -1)).max(axis=(0, 2))
+        assert np.all(np.abs(value) >= dense * (1 - 1e-12))
+        assert np.all(np.abs(value) <= dense * (1 + 1e-5))
+        for j in range(trajectory.dof):  # the reported instant carries the reported value (on one side of a break)
+            sides = one_sided_values(trajectory, at[j], derivative)
+            assert min(abs(side[j] - value[j]) for side in sides) <= 1e-9 * abs(value[j]) + 1e-12
+
+
+def test_roots_against_numpy():
+    rng = np.random.default_rng(7)
+    polys = rng.normal(size=(400, 5))
+    polys[:50, 4] = 0  # lower effective degree
+    polys[50:80, 3:] = 0
+    found = unit_interval_roots(polys)
+    for row, roots in zip(polys, found):
+        trimmed = np.trim_zeros(row, "b")
+        reference = np.roots(trimmed[::-1]) if trimmed.size > 1 else np.array([])
+        reference = np.sort(reference[(np.abs(reference.imag) < 1e-9) & (reference.real >= 0) & (reference.real <= 1)].real)
+        np.testing.assert_allclose(np.sort(roots[~np.isnan(roots)]), reference, atol=1e-9)
+
+
+def test_bases_are_the_same_function():
+    rng = np.random.default_rng(3)
+    trajectory = random_trajectory(rng, m=4, dof=2, degree=4)
+    t = np.linspace(trajectory.start_time, trajectory.end_time, 301)
+    index = np.clip(np.searchsorted(trajectory.breaks, t, side="right") - 1, 0, 3)
+    local = trajectory.coefficients_in("local")
+    absolute = trajectory.coefficients_in("absolute")
+    for j in range(2):
+        from_local = [np.polynomial.polynomial.polyval(ti - trajectory.breaks[i], local[i, j]) for ti, i in zip(t, index)]
+        from_absolute = [np.polynomial.polynomial.polyval(ti, absolute[i, j]) for ti, i in zip(t, index)]
+        np.testing.assert_allclose(from_local, trajectory(t)[:, j], rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(from_absolute, trajectory(t)[:, j], rtol=1e-9, atol=1e-8)
+
+
+def test_scale_time_divides_derivatives():
+    rng = np.random.default_rng(4)
+    trajectory = random_trajectory(rng, m=3, dof=2)
+    scaled = trajectory.scale_time(2.5)
+    assert scaled.duration == pytest.approx(2.5 * trajectory.duration)
+    t = np.linspace(trajectory.start_time, trajectory.end_time, 101)
+    t_scaled = trajectory.start_time + 2.5 * (t - trajectory.start_time)
+    for r in range(4):
+        np.testing.assert_allclose(scaled(t_scaled, r), trajectory(t, r) / 2.5**r, rtol=1e-10, atol=1e-10)
+
+
+def test_no_silent_extrapolation():
+    trajectory = random_trajectory(np.random.default_rng(5), m=2)
+    with pytest.raises(ValueError, match="no extrapolation"):
+        trajectory(np.array([trajectory.end_time + 1.0]))
+
+
+@pytest.mark.parametrize(
+    "body, continuity",
+    [
+        ({"method": "cubic_spline", "times": [0, 0.01, 1, 10.5, 11], "positions": [[0, 1], [3, -2], [1, 5], [7, 7], [0, 1]]}, 2),
+        ({"method": "cubic_spline", "boundary": "periodic", "times": [0, 1, 3, 3.5], "positions": [5, -1, 2, 5]}, 2),
+        ({"method": "four_three_four", "times": [0, 0.5, 4, 4.2], "positions": [[0, 5], [2, 5], [80, 7], [90, 5]]}, 2),
+        ({"method": "via_points", "degree": 5, "times": [0, 1, 1.5, 4, 9], "positions": [0, 3, -1, 8, 2]}, 4),
+        ({"method": "via_points", "degree": 3, "times": [0, 1, 1.5, 4, 9], "positions": [0, 3, -1, 8, 2]}, 2),
+    ],
+)
+def test_continuity_and_interpolation(body, continuity):
+    problem = planner.parse_problem(body)
+    trajectory, _ = planner.families.SOLVERS[body["method"]](problem)
+    np.testing.assert_allclose(trajectory.knot_values(0), problem.knot_positions, atol=1e-9)
+    for order in range(continuity + 1):
+        d = trajectory.derivative_coefficients(order)
+        left = d[:-1].sum(axis=2)  # tau = 1 of segment i
+        right = d[1:, :, 0]  # tau = 0 of segment i + 1
+        scale = max(1.0, np.abs(d).max())
+        np.testing.assert_allclose(left, right, atol=1e-9 * scale, err_msg=f"order {order}")
+    if body.get("boundary") == "periodic":
+        for order in (1, 2):
+            values = trajectory.knot_values(order)
+            np.testing.assert_allclose(values[0], values[-1], atol=1e-9 * np.abs(values).max())
