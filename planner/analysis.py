@@ -9,7 +9,8 @@ from .trajectory import PiecewisePolynomial
 
 def peaks(trajectory: PiecewisePolynomial) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{quantity: (signed value (dof,), instant (dof,))} at max |velocity|, |acceleration|, |jerk|."""
-    return {q: trajectory.peak(r) for q, r in QUANTITY_ORDER.items()}
+    value, times = trajectory.peaks(tuple(QUANTITY_ORDER.values()))
+    return {q: (value[i], times[i]) for i, q in enumerate(QUANTITY_ORDER)}
 
 
 def limits_check(peak: dict, limits: dict[str, np.ndarray]) -> dict | None:
@@ -39,10 +40,10 @@ def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tu
 def boundary_notes(trajectory: PiecewisePolynomial) -> list[str]:
     """Scaling divides boundary velocity by k and acceleration by k^2: say so where they are non-zero."""
     notes = []
+    ends = trajectory.evaluate_orders(np.array([trajectory.start_time, trajectory.end_time]), 3)  # (3, 2, dof)
+    scale = max(1.0, float(np.max(np.abs(ends[0]))))
     for order, name in ((1, "velocity"), (2, "acceleration")):
-        values = trajectory.knot_values(order)
-        scale = max(1.0, float(np.max(np.abs(trajectory.knot_values(0)))))
-        for end, row in (("start", values[0]), ("end", values[-1])):
+        for end, row in (("start", ends[order, 0]), ("end", ends[order, 1])):
             joints = np.flatnonzero(np.abs(row) > 1e-9 * scale)
             if joints.size:
                 power = "k" if order == 1 else "k^2"

@@ -6,6 +6,8 @@ parse (pydantic, typed errors) -> family solve (coefficient-space QP) -> exact a
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 
 import numpy as np
@@ -39,7 +41,22 @@ def parse_problem(body: dict):
 
 def plan(body: dict) -> dict:
     """Solve a plan body (contract v1) and return the response as plain JSON types."""
-    return to_json_types(solve_problem(parse_problem(body)))
+    response = solve_problem(parse_problem(body))
+    with paused_gc():
+        return to_json_types(response)
+
+
+@contextlib.contextmanager
+def paused_gc():
+    """Pause the cyclic garbage collector while building large lists of lists (no cycles are made);
+    for a 10k-knot response its repeated young-generation passes cost more than the building itself."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def sample_times(problem, start: float, end: float) -> np.ndarray:
@@ -95,7 +112,8 @@ def solve_problem(problem) -> dict:
         if mode == "apply":
             trajectory = scaled
             peak = analysis.peaks(trajectory)
-    response = describe(trajectory, problem, peak)
+    with paused_gc():
+        response = describe(trajectory, problem, peak)
     check_finite(response)
     if problem.profile_format == "ros":
         response["samples"] = ros_points(response["samples"], trajectory.start_time, problem.joint_names or [f"joint_{j}" for j in range(trajectory.dof)])
@@ -109,11 +127,20 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
     """Coefficients, knots, peaks and samples of a trajectory in the problem's basis."""
     coefficients = trajectory.coefficients_in(problem.basis)
     breaks = trajectory.breaks
+    bounds = breaks.tolist()
+    degrees = trajectory.degrees.tolist()
+    if min(degrees) == coefficients.shape[2] - 1:
+        per_segment = coefficients.tolist()
+    else:  # mixed degrees (4-3-4): trim the zero padding
+        per_segment = [coefficients[i, :, : d + 1].tolist() for i, d in enumerate(degrees)]
     segments = [
-        {"start_time": float(breaks[i]), "end_time": float(breaks[i + 1]), "degree": int(d), "coefficients": coefficients[i, :, : d + 1]}
-        for i, d in enumerate(trajectory.degrees.tolist())
+        {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c}
+        for i, (d, c) in enumerate(zip(degrees, per_segment))
     ]
     times = sample_times(problem, trajectory.start_time, trajectory.end_time)
+    sampled = trajectory.evaluate_orders(times, 4)
+    stack = trajectory.derivative_stack()
+    knots = np.concatenate([stack[:3, :, :, 0], stack[:3, -1:, :, :].sum(axis=3)], axis=1)  # (3, m+1, dof)
     return {
         "_coefficients_finite": bool(np.isfinite(coefficients).all()),
         "method": problem.method,
@@ -122,22 +149,12 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
         "breaks": breaks,
         "basis": problem.basis,
         "segments": segments,
-        "knots": {
-            "time": breaks,
-            "position": trajectory.knot_values(0),
-            "velocity": trajectory.knot_values(1),
-            "acceleration": trajectory.knot_values(2),
-        },
+        "knots": {"time": breaks, "position": knots[0], "velocity": knots[1], "acceleration": knots[2]},
         "peaks": {
-            q: [{"joint": j, "value": float(v), "time": float(t)} for j, (v, t) in enumerate(zip(*peak[q]))] for q in peak
+            q: [{"joint": j, "value": v, "time": t} for j, (v, t) in enumerate(zip(value.tolist(), at.tolist()))]
+            for q, (value, at) in peak.items()
         },
-        "samples": {
-            "time": times,
-            "position": trajectory(times, 0),
-            "velocity": trajectory(times, 1),
-            "acceleration": trajectory(times, 2),
-            "jerk": trajectory(times, 3),
-        },
+        "samples": {"time": times, "position": sampled[0], "velocity": sampled[1], "acceleration": sampled[2], "jerk": sampled[3]},
     }
 
 
@@ -170,14 +187,14 @@ def check_finite(response: dict) -> None:
         raise SolverFailure("the result overflows floating point (non-finite numbers); rescale the units of times or positions")
 
 
-def to_json_types(value):
-    """numpy arrays and scalars to lists and floats, recursively."""
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, dict):
-        return {k: to_json_types(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_json_types(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
+def to_json_types(response: dict) -> dict:
+    """The response with its numpy arrays (top level and one level down) as lists; the rest is plain already."""
+
+    def plain(value):
+        if isinstance(value, np.ndarray):
+            return value.tolist()
+        if isinstance(value, dict):
+            return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in value.items()}
+        return value
+
+    return {k: plain(v) for k, v in response.items()}

@@ -30,6 +30,7 @@ from math import factorial
 import numpy as np
 import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
+from scipy.linalg import solve_banded
 
 from .caps import CAPS
 from .errors import InfeasibleProblem, InvalidProblem, SolverFailure, SolverTimeout
@@ -48,6 +49,18 @@ def _falling(k: np.ndarray, order: int) -> np.ndarray:
     ok = k >= order
     out[ok] = [factorial(int(i)) // factorial(int(i) - order) for i in k[ok]]
     return out
+
+
+_ARANGE = np.arange(16)
+
+
+@lru_cache(maxsize=128)
+def _end_weights(width: int, order: int, tau: float) -> np.ndarray:
+    """(width,) d^order/dtau^order of tau^k at tau = 0 or 1: k!/(k-order)! tau^(k-order)."""
+    k = np.arange(width)
+    w = _falling(k, order) * (np.ones(width) if tau else (k == order))
+    w.flags.writeable = False
+    return w
 
 
 @lru_cache(maxsize=64)
@@ -74,6 +87,7 @@ class CoefficientSpace:
         self.width = int(self.degrees.max()) + 1
         self.offsets = np.concatenate([[0], np.cumsum(self.degrees + 1)[:-1]])
         self.n_vars = int((self.degrees + 1).sum())
+        self.uniform = bool((self.degrees == self.width - 1).all())
         self.dof = dof
         self._cols: list[np.ndarray] = []
         self._vals: list[np.ndarray] = []
@@ -83,10 +97,12 @@ class CoefficientSpace:
     # ----- building conditions -----
     def _weights(self, segments: np.ndarray, tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
         """(k, width) columns and weights of d^order q / dtau^order at tau (0 or 1) of each segment."""
-        k = np.arange(self.width)
-        w = _falling(k, order) * (tau ** np.maximum(k - order, 0) if tau else (k == order))
-        w = np.where(k[None, :] <= self.degrees[segments][:, None], w[None, :], 0.0)
-        return self.offsets[segments][:, None] + k[None, :], w
+        w = _end_weights(self.width, order, tau)
+        if self.uniform:
+            w = np.broadcast_to(w, (segments.size, self.width))
+        else:
+            w = np.where(_ARANGE[None, : self.width] <= self.degrees[segments][:, None], w[None, :], 0.0)
+        return self.offsets[segments][:, None] + _ARANGE[None, : self.width], w
 
     def condition(self, segments, tau: float, order: int, values=None) -> None:
         """d^order q / dt^order at (segment, tau) equals values (k, dof) or (dof,); None: a free parameter."""
@@ -137,12 +153,14 @@ class CoefficientSpace:
         if n_rows != self.n_vars:
             raise SolverFailure(f"internal: {n_rows} conditions for {self.n_vars} coefficients")
         free = np.flatnonzero(parameter)
-        unit = np.zeros((n_rows, free.size))
-        unit[free, np.arange(free.size)] = 1.0
-        right = np.concatenate([rhs, unit], axis=1)
+        if free.size:
+            unit = np.zeros((n_rows, free.size))
+            unit[free, np.arange(free.size)] = 1.0
+            right = np.concatenate([rhs, unit], axis=1)
+        else:
+            right = rhs
         if self.n_vars <= DENSE_LIMIT:
-            matrix = np.zeros((n_rows, n_rows))
-            np.add.at(matrix, (rows, cols), vals)
+            matrix = np.bincount(rows * n_rows + cols, vals, n_rows * n_rows).reshape(n_rows, n_rows)
             try:
                 solution = np.linalg.solve(matrix, right)
             except np.linalg.LinAlgError:
@@ -150,14 +168,7 @@ class CoefficientSpace:
             residual = matrix @ solution - right
             backend = "dense-lu"
         else:
-            matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n_rows, n_rows))
-            try:
-                lu = sparse_linalg.splu(matrix)
-            except RuntimeError:
-                raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
-            solution = lu.solve(right)
-            residual = matrix @ solution - right
-            backend = "sparse-lu"
+            solution, residual, backend = _solve_large(n_rows, rows, cols, vals, right)
         scale = max(1.0, float(np.max(np.abs(right))))
         if not np.all(np.isfinite(solution)) or np.max(np.abs(residual), initial=0.0) > 1e-6 * scale:
             raise SolverFailure("the conditions are numerically singular for these times (check the knot spacing)")
@@ -171,6 +182,9 @@ class CoefficientSpace:
     def trajectory(self, x: np.ndarray) -> PiecewisePolynomial:
         """PiecewisePolynomial from the stacked coefficients x (n_vars, dof)."""
         m = self.h.size
+        if self.uniform:
+            coefficients = x.reshape(m, self.width, self.dof).transpose(0, 2, 1).copy()
+            return PiecewisePolynomial(self.breaks, coefficients, self.degrees)
         coefficients = np.zeros((m, self.dof, self.width))
         k = np.arange(self.width)
         index = self.offsets[:, None] + np.minimum(k[None, :], self.degrees[:, None])
@@ -264,6 +278,35 @@ class CoefficientSpace:
         return sparse.vstack(blocks, format="csr"), orders
 
 
+def _solve_large(n: int, rows, cols, vals, right):
+    """Square sparse solve. Rows are sorted by their first column; when that leaves a narrow band
+    (every family but periodic ends), LAPACK's banded LU (gbsv) solves it, else SuperLU."""
+    starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
+    first = np.minimum.reduceat(cols, starts)
+    order = np.argsort(first, kind="stable")
+    new_row = np.empty(n, dtype=int)
+    new_row[order] = np.arange(n)
+    r = new_row[rows]
+    lower, upper = int(np.max(r - cols)), int(np.max(cols - r))
+    if lower >= 0 and upper >= 0 and lower + upper < 64:
+        banded = np.zeros((lower + upper + 1, n))
+        banded[upper + r - cols, cols] = vals
+        try:
+            solution = solve_banded((lower, upper), banded, right[order], check_finite=False)
+        except np.linalg.LinAlgError:
+            raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
+        backend = "banded-lu"
+    else:
+        matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n, n))
+        try:
+            solution = sparse_linalg.splu(matrix).solve(right)
+        except RuntimeError:
+            raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
+        backend = "sparse-lu"
+    residual = sparse.csr_matrix((vals, (rows, cols)), shape=(n, n)) @ solution - right
+    return solution, residual, backend
+
+
 def _raise_if_violated(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray], prefix: str) -> None:
     for q, limit in limits.items():
         value, at = trajectory.peak(QUANTITY_ORDER[q])
@@ -328,7 +371,7 @@ def _solve_small_qp(backend: str, hessian, gradient, a, lower, upper) -> np.ndar
     with warnings.catch_warnings():  # osqp 1.x announces a future default of raise_error; we check `found`
         warnings.simplefilter("ignore", PendingDeprecationWarning)
         solution = qpsolvers.solve_problem(
-            problem, solver="osqp", eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000, time_limit=CAPS.qp_max_wall_time_s
+            problem, solver="osqp", verbose=False, eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000, time_limit=CAPS.qp_max_wall_time_s
         )
     if not solution.found or solution.x is None:
         raise InfeasibleProblem("enforce_limits: no motion through the given knots and times meets the limits (OSQP found none)")

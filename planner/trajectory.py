@@ -8,6 +8,7 @@ and Drake ``PiecewisePolynomial`` (``scale_time``).
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from math import comb, factorial
 
 import numpy as np
@@ -31,7 +32,7 @@ class PiecewisePolynomial:
             raise ValueError(f"breaks must have {m + 1} entries for {m} segments, got {self.breaks.shape}")
         self.degrees = np.full(m, n - 1) if degrees is None else np.asarray(degrees, dtype=int)
         self.intervals = np.diff(self.breaks)
-        self._derivatives: dict[int, np.ndarray] = {}
+        self._stack: np.ndarray | None = None
 
     # ----- shape -----
     @property
@@ -55,30 +56,42 @@ class PiecewisePolynomial:
         return float(self.breaks[-1] - self.breaks[0])
 
     # ----- derivatives -----
+    def derivative_stack(self) -> np.ndarray:
+        """(n+1, m, dof, n) coefficients in tau of d^r q / dt^r for r = 0..n (units/s^r), zero-padded."""
+        if self._stack is None:
+            c = self.coefficients
+            m, dof, n = c.shape
+            stack = np.zeros((n + 1, m, dof, n))
+            stack[0] = c
+            inverse_h = (1.0 / self.intervals)[:, None, None]
+            for r in range(1, n):  # d/dt of sum c_k tau^k = sum k c_k tau^(k-1) / h
+                stack[r, :, :, : n - r] = stack[r - 1, :, :, 1 : n - r + 1] * _ramp(n - r) * inverse_h
+            self._stack = stack
+        return self._stack
+
     def derivative_coefficients(self, order: int) -> np.ndarray:
         """(m, dof, n) coefficients in tau of d^order q / dt^order (units/s^order), zero-padded."""
-        cached = self._derivatives.get(order)
-        if cached is not None:
-            return cached
-        c = self.coefficients
-        n = c.shape[2]
-        out = np.zeros_like(c)
-        if order < n:
-            k = np.arange(order, n)
-            falling = np.array([factorial(int(i)) // factorial(int(i) - order) for i in k], dtype=float)
-            out[:, :, : n - order] = c[:, :, order:] * falling / self.intervals[:, None, None] ** order
-        self._derivatives[order] = out
-        return out
+        stack = self.derivative_stack()
+        return stack[order] if order < stack.shape[0] else np.zeros_like(self.coefficients)
 
-    def __call__(self, t, derivative: int = 0) -> np.ndarray:
-        """d^derivative q/dt^derivative at times t (T,): returns (T, dof). Times outside the breaks raise."""
+    def locate(self, t) -> tuple[np.ndarray, np.ndarray]:
+        """Segment index and normalized time tau of each time t (T,). Times outside the breaks raise."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         span = self.duration
         if t.size and (t.min() < self.breaks[0] - 1e-12 * span or t.max() > self.breaks[-1] + 1e-12 * span):
             raise ValueError(f"times must lie in [{self.start_time}, {self.end_time}]; no extrapolation")
         index = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.segment_count - 1)
-        tau = (t - self.breaks[index]) / self.intervals[index]
+        return index, (t - self.breaks[index]) / self.intervals[index]
+
+    def __call__(self, t, derivative: int = 0) -> np.ndarray:
+        """d^derivative q/dt^derivative at times t (T,): returns (T, dof). Times outside the breaks raise."""
+        index, tau = self.locate(t)
         return horner(self.derivative_coefficients(derivative)[index], tau[:, None])
+
+    def evaluate_orders(self, t, orders: int) -> np.ndarray:
+        """(orders, T, dof): derivatives 0..orders-1 at times t, with one segment lookup."""
+        index, tau = self.locate(t)
+        return horner(self.derivative_stack()[:orders, index], tau[None, :, None])
 
     def knot_values(self, derivative: int) -> np.ndarray:
         """(m+1, dof) value of the derivative at every break (right segment, last break from the left)."""
@@ -86,27 +99,43 @@ class PiecewisePolynomial:
         return np.concatenate([d[:, :, 0], d[-1:, :, :].sum(axis=2)], axis=0)
 
     # ----- exact extremes -----
-    def peak(self, derivative: int) -> tuple[np.ndarray, np.ndarray]:
-        """Signed value at max |d^derivative q/dt^derivative| per joint, and its instant: two (dof,) arrays.
+    def peaks(self, orders=(1, 2, 3)) -> tuple[np.ndarray, np.ndarray]:
+        """Signed value at max |d^r q/dt^r| per joint and its instant, for each r in orders: two (R, dof) arrays.
 
-        Exact: candidates are the segment ends and the real roots in [0, 1] of the next derivative.
-        Ties go to the earliest instant.
+        Exact: candidates are the segment ends and the real roots in [0, 1] of derivative r + 1, found for
+        all segments and joints at once. Ties go to the earliest instant.
         """
-        p = self.derivative_coefficients(derivative)
-        m, dof, n = p.shape
-        rows = p.reshape(m * dof, n)
-        slope = rows[:, 1:] * np.arange(1, n)
-        candidates = np.concatenate([np.zeros((m * dof, 1)), np.ones((m * dof, 1)), unit_interval_roots(slope)], axis=1)
-        candidates = np.where(np.isnan(candidates), 0.0, candidates)
-        values = horner(rows[:, None, :], candidates)
-        best = np.argmax(np.abs(values), axis=1)
-        take = np.arange(m * dof)
-        value = values[take, best].reshape(m, dof)
-        tau = candidates[take, best].reshape(m, dof)
-        segment = np.argmax(np.abs(value), axis=0)
-        joints = np.arange(dof)
-        times = self.breaks[segment] + tau[segment, joints] * self.intervals[segment]
-        return value[segment, joints], times
+        stack = self.derivative_stack()
+        m, dof, n = self.coefficients.shape
+        values, times = np.zeros((len(orders), dof)), np.zeros((len(orders), dof))
+        for i, r in enumerate(orders):
+            width = n - r  # coefficients of derivative r that can be non-zero
+            if width <= 0:
+                values[i], times[i] = 0.0, self.breaks[0]
+                continue
+            p = stack[r, :, :, :width]
+            ends = np.stack([p[:, :, 0], p.sum(axis=2)], axis=2)  # (m, dof, 2): tau = 0, 1
+            if width > 2:
+                roots = unit_interval_roots(stack[r + 1, :, :, : width - 1].reshape(-1, width - 1)).reshape(m, dof, -1)
+                found = ~np.isnan(roots)
+                tau = np.concatenate([np.broadcast_to([0.0, 1.0], (m, dof, 2)), np.where(found, roots, 0.0)], axis=2)
+                candidates = np.concatenate([ends, np.where(found, horner(p[:, :, None, :], np.where(found, roots, 0.0)), 0.0)], axis=2)
+            else:
+                tau = np.broadcast_to([0.0, 1.0], (m, dof, 2))
+                candidates = ends
+            k = candidates.shape[2]
+            flat = np.abs(candidates).transpose(1, 0, 2).reshape(dof, m * k)
+            best = np.argmax(flat, axis=1)
+            segment, slot = np.divmod(best, k)
+            joints = np.arange(dof)
+            values[i] = candidates[segment, joints, slot]
+            times[i] = self.breaks[segment] + tau[segment, joints, slot] * self.intervals[segment]
+        return values, times
+
+    def peak(self, derivative: int) -> tuple[np.ndarray, np.ndarray]:
+        """Signed value at max |d^derivative q/dt^derivative| per joint and its instant: two (dof,) arrays."""
+        value, times = self.peaks((derivative,))
+        return value[0], times[0]
 
     # ----- transformations -----
     def scale_time(self, factor: float) -> "PiecewisePolynomial":
@@ -133,6 +162,12 @@ class PiecewisePolynomial:
         return np.einsum("mjk,mdk->mdj", transform, local)
 
 
+@lru_cache(maxsize=16)
+def _ramp(count: int) -> np.ndarray:
+    """[1, 2, ..., count]: the factors of one differentiation of ascending coefficients."""
+    return np.arange(1.0, count + 1.0)
+
+
 def horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Evaluate ascending coefficients (..., n) at x broadcast against (...)."""
     result = np.broadcast_to(coefficients[..., -1], np.broadcast_shapes(coefficients.shape[:-1], x.shape)).copy()
@@ -145,41 +180,47 @@ def horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
 def unit_interval_roots(polys: np.ndarray) -> np.ndarray:
     """Real roots in [0, 1] of each row of ascending coefficients (R, n): returns (R, n-1), NaN-padded.
 
-    Closed form up to degree 2; batched companion-matrix eigenvalues above, grouped by effective degree
-    (leading coefficients below 1e-13 of the row's largest are treated as zero). Near-real roots of a
-    nearly double root are kept by their real part, which can only add candidates, never lose a peak.
+    Closed form up to degree 2, batched companion-matrix eigenvalues above. Rows whose leading coefficient
+    is below 1e-13 of their largest are handed down one degree. Near-real roots of a nearly double root are
+    kept by their real part: that can only add candidates, never lose a peak.
     """
     rows, n = polys.shape
     out = np.full((rows, max(n - 1, 1)), np.nan)
-    if n < 2:
-        return out
-    scale = np.max(np.abs(polys), axis=1, keepdims=True)
-    significant = np.abs(polys) > 1e-13 * scale
-    degree = np.where(significant.any(axis=1), n - 1 - np.argmax(significant[:, ::-1], axis=1), 0)
-    for d in np.unique(degree):
-        if d == 0:
-            continue
-        idx = np.flatnonzero(degree == d)
-        c = polys[idx, : d + 1]
-        if d == 1:
-            out[idx, 0] = -c[:, 0] / c[:, 1]
-        elif d == 2:
-            c0, c1, c2 = c[:, 0], c[:, 1], c[:, 2]
-            disc = c1 * c1 - 4.0 * c2 * c0
-            real = disc >= -1e-12 * (c1 * c1 + np.abs(4.0 * c2 * c0))
-            root = np.sqrt(np.maximum(disc, 0.0))
-            q = -0.5 * (c1 + np.where(c1 >= 0, root, -root))
-            with np.errstate(divide="ignore", invalid="ignore"):
-                r1 = np.where(real, q / c2, np.nan)
-                r2 = np.where(real & (q != 0), c0 / np.where(q != 0, q, 1.0), np.nan)
-            out[idx, 0], out[idx, 1] = r1, r2
-        else:
-            companion = np.zeros((idx.size, d, d))
-            companion[:, 1:, :-1] = np.eye(d - 1)
-            companion[:, :, -1] = -c[:, :d] / c[:, d : d + 1]
-            eig = np.linalg.eigvals(companion)
-            near_real = np.abs(eig.imag) <= 1e-7 * (1.0 + np.abs(eig.real))
-            out[idx, :d] = np.where(near_real, eig.real, np.nan)
-    tol = 1e-12
-    out = np.where((out >= -tol) & (out <= 1 + tol), np.clip(out, 0.0, 1.0), np.nan)
+    if n >= 2 and rows:
+        scale = np.abs(polys).max(axis=1)
+        _roots_of_degree(polys, scale, np.arange(rows), n - 1, out)
+        inside = (out >= -1e-12) & (out <= 1 + 1e-12)
+        out = np.where(inside, np.clip(out, 0.0, 1.0), np.nan)
     return out
+
+
+def _roots_of_degree(polys, scale, idx, d, out):
+    """Fill out[idx, :d] with the roots of polys[idx, :d+1], rows with a negligible leading term one degree down."""
+    if d == 0 or idx.size == 0:
+        return
+    lead = polys[idx, d]
+    small = np.abs(lead) <= 1e-13 * scale[idx]
+    if small.any():
+        _roots_of_degree(polys, scale, idx[small], d - 1, out)
+        idx = idx[~small]
+        if idx.size == 0:
+            return
+    c = polys[idx, : d + 1]
+    if d == 1:
+        out[idx, 0] = -c[:, 0] / c[:, 1]
+    elif d == 2:
+        c0, c1, c2 = c[:, 0], c[:, 1], c[:, 2]
+        disc = c1 * c1 - 4.0 * c2 * c0
+        real = disc >= -1e-12 * (c1 * c1 + np.abs(4.0 * c2 * c0))
+        root = np.sqrt(np.maximum(disc, 0.0))
+        q = -0.5 * (c1 + np.where(c1 >= 0, root, -root))
+        safe_q = np.where(q != 0, q, 1.0)
+        out[idx, 0] = np.where(real, q / c2, np.nan)
+        out[idx, 1] = np.where(real & (q != 0), c0 / safe_q, np.nan)
+    else:
+        companion = np.zeros((idx.size, d, d))
+        companion[:, 1:, :-1] = np.eye(d - 1)
+        companion[:, :, -1] = -c[:, :d] / c[:, d : d + 1]
+        eig = np.linalg.eigvals(companion)
+        near_real = np.abs(eig.imag) <= 1e-7 * (1.0 + np.abs(eig.real))
+        out[idx, :d] = np.where(near_real, eig.real, np.nan)

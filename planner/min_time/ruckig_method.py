@@ -74,6 +74,9 @@ def run(request, trajectory: PiecewisePolynomial, scaled: PiecewisePolynomial | 
         source = scaled
         position, velocity, acceleration = (source.knot_values(r) for r in (0, 1, 2))
         notes.append("planned knot velocities/accelerations exceed the limits: the uniformly scaled plan's knot states are the targets")
+    # a scaled knot state sits exactly on a limit; ruckig rejects one ulp above: keep targets just inside
+    velocity = np.clip(velocity, -max_velocity * (1 - 1e-12), max_velocity * (1 - 1e-12))
+    acceleration = np.clip(acceleration, -max_acceleration * (1 - 1e-12), max_acceleration * (1 - 1e-12))
     if mode == "state_to_state":
         states = [0, len(position) - 1]
     else:

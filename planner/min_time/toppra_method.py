@@ -7,6 +7,9 @@ refitted through samples turns it into a tiny, noisy q_s and fails FailUncontrol
 the seed 003 quintic with not-a-knot and clamped ends). Interior turning points (seed 001 in 1-DOF) are
 exact stops in the same way. Measured: seed 001 at 100 / 500 / 1000 intervals gives 2.3120 / 2.2482 /
 2.2394 s; a grid even in time beats one even in velocity-weighted arc length on both seeds.
+On fine grids (> ~1500 intervals) the rest-to-rest quintic's ends still fail FailUncontrollable (q_s ~ s^2:
+every constraint row of the first stage ~0): then, and only then, the first and last intervals are widened
+to duration / 1000 and toppra runs again (the "end guard", reported in notes).
 
 Algorithm: JointVelocityConstraint + JointAccelerationConstraint, solver wrapper 'seidel' (the only one
 that works here), ParametrizeConstAccel (the default ParametrizeSpline overshoots the acceleration limit
@@ -25,6 +28,7 @@ from ..trajectory import PiecewisePolynomial
 
 VERIFY_SAMPLES_PER_INTERVAL = 8
 MIN_VERIFY_SAMPLES = 2001
+END_GUARD_INTERVALS = 1000
 
 
 class PlannedPath:
@@ -81,8 +85,19 @@ def run(request, trajectory: PiecewisePolynomial):
         constraints.append(constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1)))
     grid = np.linspace(trajectory.start_time, trajectory.end_time, gridpoints + 1)
     grid[-1] = trajectory.end_time
-    instance = algorithm.TOPPRA(constraints, PlannedPath(trajectory), gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+    path = PlannedPath(trajectory)
+    notes = []
+    instance = algorithm.TOPPRA(constraints, path, gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
     retimed = instance.compute_trajectory(0.0, 0.0)
+    if retimed is None and gridpoints > END_GUARD_INTERVALS:
+        # rest-to-rest ends: q_s ~ s^2 makes the first/last stage rows all ~0 and seidel declares the
+        # instance uncontrollable on fine grids; widen the two end intervals to duration / END_GUARD_INTERVALS
+        guard = trajectory.duration / END_GUARD_INTERVALS
+        inner = grid[(grid >= grid[0] + guard * (1 - 1e-9)) & (grid <= grid[-1] - guard * (1 - 1e-9))]
+        grid = np.concatenate([[grid[0]], inner, [grid[-1]]])
+        instance = algorithm.TOPPRA(constraints, path, gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
+        retimed = instance.compute_trajectory(0.0, 0.0)
+        notes.append(f"end guard: the first and last grid intervals widened to duration/{END_GUARD_INTERVALS} ({grid.size - 1} intervals)")
     if retimed is None:
         code = getattr(getattr(instance, "problem_data", None), "return_code", None)
         reason = getattr(code, "value", None) or str(code)
@@ -97,7 +112,9 @@ def run(request, trajectory: PiecewisePolynomial):
             ratio = max(ratio, float(np.max(np.abs(retimed(times, order)) / limits[quantity])))
     entry = {"status": "ok", "duration": duration, "gridpoints": gridpoints, "max_limit_ratio": ratio}
     if "jerk" in limits:
-        entry["notes"] = ["the jerk limit is not a TOPP-RA constraint: ignored, and not in max_limit_ratio"]
+        notes.append("the jerk limit is not a TOPP-RA constraint: ignored, and not in max_limit_ratio")
+    if notes:
+        entry["notes"] = notes
     return entry, _Retimed(retimed, trajectory.start_time)
 
 

@@ -1,0 +1,143 @@
+"""Planning-core benchmarks: each figure is a ratio to a peer doing the same work in the same run.
+
+    .venv/bin/python bench/bench_core.py
+
+The machine is shared and noisy, so every line times ours and the peer interleaved, and reports the
+median of several repeats of the best-of-N loop time. Bars and aims are from issue 2.
+"""
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+import planner  # noqa: E402
+from seeds import SEED_000, SEED_001  # noqa: E402
+
+
+def per_call(function, budget_s=0.25):
+    """Seconds per call: best of 5 batches sized to ~budget_s/5 each."""
+    function()
+    start = time.perf_counter()
+    function()
+    once = max(time.perf_counter() - start, 1e-7)
+    loops = max(1, int(budget_s / 5 / once))
+    best = float("inf")
+    for _ in range(5):
+        start = time.perf_counter()
+        for _ in range(loops):
+            function()
+        best = min(best, (time.perf_counter() - start) / loops)
+    return best
+
+
+def ratio(ours, peer, repeats=5, budget_s=0.25):
+    """Median over repeats of ours/peer, each pair timed back to back; returns (ratio, ours_s, peer_s)."""
+    pairs = [(per_call(ours, budget_s), per_call(peer, budget_s)) for _ in range(repeats)]
+    r = statistics.median(a / b for a, b in pairs)
+    return r, statistics.median(a for a, _ in pairs), statistics.median(b for _, b in pairs)
+
+
+def seed_001_case():
+    times, positions = np.array(SEED_001["times"], float), np.array(SEED_001["positions"], float)
+    sample_times = np.linspace(times[0], times[-1], 101)
+
+    def peer():  # the same spline, evaluated for position, velocity, acceleration at the same 101 instants
+        spline = CubicSpline(times, positions, bc_type=((1, 0.0), (1, 0.0)))
+        return spline(sample_times), spline(sample_times, 1), spline(sample_times, 2)
+
+    return lambda: planner.plan(SEED_001), peer
+
+
+def large_spline_case(knots=10_000, joints=7, samples=1_000):
+    rng = np.random.default_rng(0)
+    times = np.cumsum(rng.uniform(0.05, 0.5, knots))
+    positions = rng.uniform(-3, 3, (knots, joints))
+    body = {"method": "cubic_spline", "times": times.tolist(), "positions": positions.tolist(), "samples": samples}
+    problem = planner.parse_problem(body)
+    sample_times = np.linspace(times[0], times[-1], samples)
+
+    zero = np.zeros(joints)
+
+    def peer():
+        spline = CubicSpline(times, positions, bc_type=((1, zero), (1, zero)))
+        return [spline(sample_times, nu) for nu in range(4)]
+
+    return body, problem, peer
+
+
+def seed_000_case():
+    t0, t1, t2, tf = SEED_000["times"]
+    q0, q1, q2, qf = SEED_000["positions"]
+
+    def peer():  # seed 000's 14x14 absolute-time matrix (eq. 9), built with numpy and solved
+        def r(t, order, degree):
+            return [0.0 if k < order else float(np.prod(range(k - order + 1, k + 1))) * t ** (k - order) for k in range(degree + 1)]
+
+        A = np.zeros((14, 14))
+        A[0, :5], A[1, :5], A[2, :5], A[3, :5] = r(t0, 0, 4), r(t0, 1, 4), r(t0, 2, 4), r(t1, 0, 4)
+        A[4, :5], A[4, 5:9] = r(t1, 1, 4), np.negative(r(t1, 1, 3))
+        A[5, :5], A[5, 5:9] = r(t1, 2, 4), np.negative(r(t1, 2, 3))
+        A[6, 5:9], A[7, 5:9] = r(t1, 0, 3), r(t2, 0, 3)
+        A[8, 5:9], A[8, 9:] = r(t2, 1, 3), np.negative(r(t2, 1, 4))
+        A[9, 5:9], A[9, 9:] = r(t2, 2, 3), np.negative(r(t2, 2, 4))
+        A[10, 9:], A[11, 9:], A[12, 9:], A[13, 9:] = r(t2, 0, 4), r(tf, 0, 4), r(tf, 1, 4), r(tf, 2, 4)
+        b = np.array([q0, 0, 0, q1, 0, 0, q1, q2, 0, 0, q2, qf, 0, 0], float)
+        return np.linalg.solve(A, b)
+
+    return lambda: planner.plan(SEED_000), peer
+
+
+def quintic_case():
+    import ruckig
+
+    rng = np.random.default_rng(1)
+    start, goal = rng.uniform(-2, 2, 7), rng.uniform(-2, 2, 7)
+    velocity, acceleration, jerk = [2.0] * 7, [5.0] * 7, [50.0] * 7
+    body = {
+        "method": "quintic", "times": [0, 3], "start": {"position": start.tolist()}, "goal": {"position": goal.tolist()},
+        "limits": {"velocity": velocity, "acceleration": acceleration, "jerk": jerk},
+    }
+    otg = ruckig.Ruckig(7)
+    inp = ruckig.InputParameter(7)
+    inp.current_position, inp.target_position = start.tolist(), goal.tolist()
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = velocity, acceleration, jerk
+    trajectory = ruckig.Trajectory(7)
+    return lambda: planner.plan(body), lambda: otg.calculate(inp, trajectory)
+
+
+def main():
+    planner.warm_up()
+    rows = []
+    ours, peer = seed_001_case()
+    rows.append(("seed 001 spline plan (limits, 101 samples) / scipy CubicSpline + 3 derivatives at 101 t", *ratio(ours, peer), 1.0, 0.3))
+    body, problem, peer = large_spline_case()
+    rows.append(("10k knots x 7 joints plan (1000 samples) / CubicSpline + 4 derivatives at 1000 t", *ratio(lambda: planner.plan(body), peer, 3, 1.0), 10.0, 3.0))
+    rows.append(("  same, solve_problem (validated model, numpy arrays, as served)", *ratio(lambda: planner.solve_problem(problem), peer, 3, 1.0), 10.0, 3.0))
+    ours, peer = seed_000_case()
+    rows.append(("seed 000 4-3-4 plan / numpy build + solve of the dense 14x14", *ratio(ours, peer), 10.0, 3.0))
+    ours, peer = quintic_case()
+    rows.append(("7-joint quintic with limits plan / ruckig calculate (same start, goal, limits)", *ratio(ours, peer), 200.0, 20.0))
+
+    print(f"{'measure':<92} {'ratio':>7} {'ours':>10} {'peer':>10} {'bar':>6} {'aim':>6}")
+    for name, r, a, b, bar, aim in rows:
+        verdict = "ok" if r <= bar else "OVER BAR"
+        print(f"{name:<92} {r:7.2f} {a * 1e3:8.3f}ms {b * 1e3:8.3f}ms {bar:6.1f} {aim:6.1f} {verdict}")
+
+    tracemalloc.start()
+    planner.plan(body)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    print(f"peak traced memory of plan() for 10k knots x 7 joints, 1000 samples: {peak / 2**20:.1f} MiB")
+
+
+if __name__ == "__main__":
+    main()

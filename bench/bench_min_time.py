@@ -1,0 +1,86 @@
+"""Minimum-time methods compared: duration, solve time and worst limit ratio per method, ratio to TOPP-RA.
+
+    .venv/bin/python bench/bench_min_time.py
+
+Problems: seeds 000 (4-3-4), 001 (spline), 003 (quintic), 004 (via points) and a 7-joint, 20-knot spline.
+Solve times are the median of REPEATS runs after one warm-up run (imports and plugin loads excluded).
+Aim (issue 4): optimized_durations within 10 % of TOPP-RA's duration on seed 001.
+"""
+from __future__ import annotations
+
+import statistics
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from planner.min_time import METHODS, min_time  # noqa: E402
+
+REPEATS = 3
+
+
+def seven_joint_spline() -> dict:
+    rng = np.random.default_rng(7)
+    times = np.cumsum(np.concatenate([[0.0], rng.uniform(0.5, 1.5, 19)]))
+    positions = np.cumsum(rng.uniform(-40, 40, (20, 7)), axis=0)
+    return {
+        "method": "cubic_spline",
+        "times": times.round(3).tolist(),
+        "positions": positions.round(2).tolist(),
+        "limits": {"velocity": [100, 100, 120, 150, 180, 180, 200], "acceleration": [300, 300, 400, 500, 600, 600, 800]},
+    }
+
+
+PROBLEMS = {
+    "seed000 4-3-4": {"method": "four_three_four", "times": [0, 2, 4, 6], "positions": [0, 10, 80, 90], "limits": {"velocity": 40, "acceleration": 30}},
+    "seed001 spline": {"method": "cubic_spline", "times": [1, 2, 2.5, 4], "positions": [45, 90, -45, 45], "limits": {"velocity": 250, "acceleration": 1000}},
+    "seed003 quintic": {
+        "method": "quintic",
+        "times": [0, 3],
+        "start": {"position": [45, -1]},
+        "goal": {"position": [-90, 1]},
+        "limits": {"velocity": [120, 1.8], "acceleration": [150, 2.0]},
+    },
+    "seed004 via": {
+        "method": "via_points",
+        "times": [0, 2, 4],
+        "positions": [[0, 1.5708], [0.5318, 0.2527], [3, 1.5708]],
+        "limits": {"velocity": [1.5, 1.0], "acceleration": [1.5, 2.0]},
+    },
+    "7-joint 20-knot spline": seven_joint_spline(),
+}
+
+
+def main() -> int:
+    for body in PROBLEMS.values():  # warm-up: imports, first toppra/ruckig calls
+        min_time(body)
+    header = f"{'problem':<24}{'method':<21}{'status':<9}{'duration s':>11}{'/ toppra':>10}{'/ uniform':>10}{'solve ms':>10}{'max ratio':>11}"
+    print(header)
+    print("-" * len(header))
+    aim = None
+    for name, body in PROBLEMS.items():
+        runs = [min_time(body) for _ in range(REPEATS)]
+        result = runs[-1]["methods"]
+        toppra = result["toppra"].get("duration")
+        uniform = result["uniform_scaling"].get("duration")
+        for method in METHODS:
+            entry = result[method]
+            seconds = statistics.median(r["methods"][method]["solve_time_s"] for r in runs)
+            duration = entry.get("duration")
+            cells = [f"{duration:11.4f}" if duration else f"{'-':>11}"]
+            cells.append(f"{duration / toppra:10.4f}" if duration and toppra else f"{'-':>10}")
+            cells.append(f"{duration / uniform:10.4f}" if duration and uniform else f"{'-':>10}")
+            ratio = entry.get("max_limit_ratio")
+            print(f"{name:<24}{method:<21}{entry['status']:<9}{''.join(cells)}{seconds * 1e3:10.2f}{(f'{ratio:11.5f}' if ratio else f'{chr(45):>11}')}")
+            if name.startswith("seed001") and method == "optimized_durations" and duration and toppra:
+                aim = duration / toppra
+        print()
+    if aim is not None:
+        print(f"aim: optimized_durations / toppra on seed 001 = {aim:.4f} (within 10 %: {abs(aim - 1) <= 0.10})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

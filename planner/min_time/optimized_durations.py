@@ -1,0 +1,134 @@
+"""Optimized segment durations: the same family through the same knots, durations chosen for minimum time.
+
+Algorithm (deterministic, bounded by ``max_iterations`` and ``max_wall_time_s``): per-segment scaling
+iterations with exact peaks. Start from the uniformly scaled breaks (feasible). Each round re-plans the
+family on the current durations h (m,) through the planner's own family solver, computes each segment's
+exact factor f_i = max over joints and limited orders r of (peak_{i,r} / limit_r)^(1/r), and sets
+h_i <- h_i * f_i (clipped to [1/4, 4] per round), which makes every segment's own limit tight. Each round
+also proposes the feasible candidate K h with K = max_i f_i, re-planned and checked exactly (re-planning,
+not scaling, because given boundary velocities stay fixed under re-planning); the shortest verified
+candidate is kept, so the answer is never worse than uniform scaling and always meets the limits.
+Why not an NLP: the peaks are max-of-roots functions, non-smooth in h; IPOPT over collocated limits needs
+symbolic re-planning per request and gave no better optimum on the seeds than this fixed point.
+
+A single segment (quintic) has no durations to trade: with zero boundary velocity/acceleration the result
+is the uniform scaling duration; with non-zero ones it is the re-planned (not scaled) minimum.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..families import SOLVERS
+from ..plan import parse_problem
+from ..qp import LIMIT_TOLERANCE
+from .schema import MIN_TIME_FIELDS
+from .uniform import limit_ratio, segment_factors
+
+STEP_CLIP = 4.0
+POLISH_EVALUATIONS_PER_ROUND = 10
+FEASIBILITY_ROUNDS = 8
+CONVERGED = 1e-7
+
+
+def replan(body: dict, start_time: float, durations: np.ndarray):
+    """The request's family re-planned with segment durations (m,) [s] from start_time: a PiecewisePolynomial."""
+    breaks = start_time + np.concatenate([[0.0], np.cumsum(durations)])
+    problem = parse_problem({**body, "times": breaks.tolist()})
+    trajectory, _ = SOLVERS[problem.method](problem)
+    return trajectory
+
+
+def run(request, trajectory, scaled):
+    """Entry {status, duration, breaks, iterations, max_limit_ratio} and the re-planned trajectory, or None."""
+    limits = request.limit_arrays
+    if scaled is None:
+        return {"status": "not_applicable", "message": "no feasible starting point: uniform scaling is not applicable to this motion"}, None
+    options = request.optimized_durations
+    deadline = time.perf_counter() + options.max_wall_time_s
+    body = request.model_dump(exclude_unset=True, exclude=set(MIN_TIME_FIELDS) | {"time_scaling", "samples", "sample_period"})
+    body["method"] = request.method
+    start = trajectory.start_time
+    h = np.diff(scaled.breaks)
+    best_h, best = None, None
+    rounds = 0
+    for rounds in range(1, options.max_iterations + 1):
+        current = replan(body, start, h)
+        factor = segment_factors(current, limits)
+        worst = float(factor.max())
+        if not np.isfinite(worst) or worst <= 0:
+            break
+        candidate_h = h * worst
+        if best is None or candidate_h.sum() < best_h.sum() * (1 - 1e-12):
+            candidate = current if worst == 1.0 else replan(body, start, candidate_h)
+            if limit_ratio(candidate, limits) <= 1 + LIMIT_TOLERANCE:
+                best_h, best = candidate_h, candidate
+        if np.max(np.abs(factor - 1.0)) < CONVERGED or time.perf_counter() > deadline:
+            break
+        step = np.clip(np.where(factor > 0, factor, 1.0 / STEP_CLIP), 1.0 / STEP_CLIP, STEP_CLIP)
+        h = h * step
+        h = np.maximum(h, 1e-6 * h.sum())
+    if best is not None and h.size > 1 and time.perf_counter() < deadline:
+        polished = _polish(body, start, limits, best_h, deadline, options.max_iterations * POLISH_EVALUATIONS_PER_ROUND)
+        if polished is not None and polished[0].sum() < best_h.sum() * (1 - 1e-12):
+            best_h, best = polished
+    if best is None:
+        return {"status": "failed", "message": "no re-planned candidate met the limits"}, None
+    ratio = limit_ratio(best, limits)
+    entry = {
+        "status": "ok",
+        "duration": best.duration,
+        "breaks": best.breaks,
+        "iterations": rounds,
+        "max_limit_ratio": ratio,
+    }
+    if trajectory.segment_count == 1:
+        entry["notes"] = ["one segment: no durations to trade; this is the re-planned minimum (uniform scaling when the boundary velocities and accelerations are zero)"]
+    return entry, best
+
+
+class _OutOfTime(Exception):
+    pass
+
+
+def _polish(body, start, limits, h, deadline, max_evaluations):
+    """Nelder-Mead on log h of T(h) = max_i f_i(h) * sum(h) (scale-free for rest-to-rest ends), then made feasible.
+
+    Ties the fixed point cannot break (a peak at a knot shared by two segments, 4-3-4) are left here.
+    Returns (durations (m,), re-planned trajectory) verified against the limits, or None.
+    """
+    from scipy.optimize import minimize
+
+    scale = h.sum()
+
+    def total(log_h):
+        if time.perf_counter() > deadline:
+            raise _OutOfTime
+        durations = scale * np.exp(log_h)
+        factor = segment_factors(replan(body, start, durations), limits)
+        return float(factor.max() * durations.sum())
+
+    x0 = np.log(h / scale)
+    best = [x0, total(x0)]
+
+    def remember(x):
+        value = total(x)
+        if value < best[1]:
+            best[0], best[1] = np.array(x), value
+        return value
+
+    try:
+        minimize(remember, x0, method="Nelder-Mead", options={"maxfev": max_evaluations, "xatol": 1e-7, "fatol": 1e-10, "adaptive": h.size > 3})
+    except _OutOfTime:
+        pass
+    durations = scale * np.exp(best[0])
+    for _ in range(FEASIBILITY_ROUNDS):  # re-planned, not scaled: repeat until the exact check passes
+        current = replan(body, start, durations)
+        worst = float(segment_factors(current, limits).max())
+        durations = durations * worst
+        candidate = replan(body, start, durations)
+        if limit_ratio(candidate, limits) <= 1 + LIMIT_TOLERANCE:
+            return durations, candidate
+        durations = durations * (1 + 1e-9)
+    return None
