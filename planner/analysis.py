@@ -40,10 +40,11 @@ def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tu
 def boundary_notes(trajectory: PiecewisePolynomial) -> list[str]:
     """Scaling divides boundary velocity by k and acceleration by k^2: say so where they are non-zero."""
     notes = []
-    ends = trajectory.evaluate_orders(np.array([trajectory.start_time, trajectory.end_time]), 3)  # (3, 2, dof)
-    scale = max(1.0, float(np.max(np.abs(ends[0]))))
+    stack = trajectory.derivative_stack()
+    start, end_ = stack[:3, 0, :, 0], stack[:3, -1].sum(axis=2)  # (3, dof): position, velocity, acceleration
+    scale = max(1.0, float(np.max(np.abs(start[0]))), float(np.max(np.abs(end_[0]))))
     for order, name in ((1, "velocity"), (2, "acceleration")):
-        for end, row in (("start", ends[order, 0]), ("end", ends[order, 1])):
+        for end, row in (("start", start[order]), ("end", end_[order])):
             joints = np.flatnonzero(np.abs(row) > 1e-9 * scale)
             if joints.size:
                 power = "k" if order == 1 else "k^2"

@@ -99,7 +99,7 @@ class CoefficientSpace:
         """(k, width) columns and weights of d^order q / dtau^order at tau (0 or 1) of each segment."""
         w = _end_weights(self.width, order, tau)
         if self.uniform:
-            w = np.broadcast_to(w, (segments.size, self.width))
+            w = np.repeat(w[None, :], segments.size, axis=0)
         else:
             w = np.where(_ARANGE[None, : self.width] <= self.degrees[segments][:, None], w[None, :], 0.0)
         return self.offsets[segments][:, None] + _ARANGE[None, : self.width], w
@@ -115,8 +115,7 @@ class CoefficientSpace:
             self._rhs.append(np.zeros((segments.size, self.dof)))
             self._parameter.append(np.ones(segments.size, dtype=bool))
         else:
-            values = np.broadcast_to(np.asarray(values, dtype=float), (segments.size, self.dof))
-            self._rhs.append(values * scale[:, None])
+            self._rhs.append(np.asarray(values, dtype=float) * scale[:, None] + np.zeros((segments.size, self.dof)))
             self._parameter.append(np.zeros(segments.size, dtype=bool))
 
     def match(self, left, tau_left: float, right, tau_right: float, order: int) -> None:

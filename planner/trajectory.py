@@ -118,10 +118,10 @@ class PiecewisePolynomial:
             if width > 2:
                 roots = unit_interval_roots(stack[r + 1, :, :, : width - 1].reshape(-1, width - 1)).reshape(m, dof, -1)
                 found = ~np.isnan(roots)
-                tau = np.concatenate([np.broadcast_to([0.0, 1.0], (m, dof, 2)), np.where(found, roots, 0.0)], axis=2)
+                tau = np.concatenate([_ENDS[: 2 * m * dof].reshape(m, dof, 2) if m * dof <= 64 else np.tile([0.0, 1.0], (m, dof, 1)), np.where(found, roots, 0.0)], axis=2)
                 candidates = np.concatenate([ends, np.where(found, horner(p[:, :, None, :], np.where(found, roots, 0.0)), 0.0)], axis=2)
             else:
-                tau = np.broadcast_to([0.0, 1.0], (m, dof, 2))
+                tau = np.tile([0.0, 1.0], (m, dof, 1))
                 candidates = ends
             k = candidates.shape[2]
             flat = np.abs(candidates).transpose(1, 0, 2).reshape(dof, m * k)
@@ -162,6 +162,9 @@ class PiecewisePolynomial:
         return np.einsum("mjk,mdk->mdj", transform, local)
 
 
+_ENDS = np.tile([0.0, 1.0], 64)
+
+
 @lru_cache(maxsize=16)
 def _ramp(count: int) -> np.ndarray:
     """[1, 2, ..., count]: the factors of one differentiation of ascending coefficients."""
@@ -170,7 +173,7 @@ def _ramp(count: int) -> np.ndarray:
 
 def horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Evaluate ascending coefficients (..., n) at x broadcast against (...)."""
-    result = np.broadcast_to(coefficients[..., -1], np.broadcast_shapes(coefficients.shape[:-1], x.shape)).copy()
+    result = coefficients[..., -1] + np.zeros_like(x)
     for k in range(coefficients.shape[-1] - 2, -1, -1):
         result *= x
         result += coefficients[..., k]
