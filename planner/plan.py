@@ -80,7 +80,16 @@ def sample_times(problem, start: float, end: float) -> np.ndarray:
 
 
 def solve_problem(problem) -> dict:
-    """Solve a validated problem; the response dict holds numpy arrays for the large fields."""
+    """Solve a validated problem; the response dict holds numpy arrays for the large fields.
+
+    Floating-point overflow in extreme units is not warned about: the result is checked for finiteness
+    and a non-finite one raises SolverFailure.
+    """
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _solve_problem(problem)
+
+
+def _solve_problem(problem) -> dict:
     trajectory, solver = SOLVERS[problem.method](problem)
     peak = analysis.peaks(trajectory)
     limits = problem.limit_arrays

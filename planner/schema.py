@@ -238,7 +238,7 @@ class CubicSplineProblem(_Problem):
                 j = int(bad[0])
                 raise _fail(
                     "periodic",
-                    f"boundary 'periodic' needs the last position equal to the first: joint {j} has positions[0]={first[j]!r} and positions[-1]={last[j]!r}",
+                    f"boundary 'periodic' needs the last position equal to the first: joint {j} has positions[0]={float(first[j])!r} and positions[-1]={float(last[j])!r}",
                 )
         return self
 

@@ -1,0 +1,45 @@
+"""POST /v1/plan: a plan body (contract v1) -> the trajectory, exactly as ``planner.plan(body)`` returns it."""
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body
+
+import planner
+from api.responses import NumpyJSONResponse
+from api.schemas import PLAN_EXAMPLES, SEED_FOUR_THREE_FOUR, ErrorResponse, MessageResponse, PlanResponse
+from planner.schema import PlanProblem
+
+router = APIRouter(prefix="/v1", tags=["plan"])
+
+EXAMPLE_RESPONSE = planner.plan({**SEED_FOUR_THREE_FOUR, "samples": 3})
+"""The answer to seed 000 (3 samples), shown as the 200 example in the docs."""
+
+PlanBody = Annotated[PlanProblem, Body(openapi_examples=PLAN_EXAMPLES)]
+"""The library's request model (a union discriminated on ``method``), with the seed problems as examples."""
+
+
+@router.post(
+    "/plan",
+    summary="Plan a joint-space trajectory",
+    response_class=NumpyJSONResponse,
+    response_model=None,
+    responses={
+        200: {
+            "model": PlanResponse,
+            "description": "Coefficients, knots, exact peaks, limit check, time scaling, samples.",
+            "content": {"application/json": {"example": EXAMPLE_RESPONSE}},
+        },
+        413: {"model": MessageResponse, "description": "Request body over the size cap."},
+        422: {"model": ErrorResponse, "description": "A field breaks a rule, the problem is infeasible, or the solver failed."},
+        503: {"model": ErrorResponse, "description": "The solver ran out of its time budget."},
+    },
+)
+def plan(problem: PlanBody) -> NumpyJSONResponse:
+    """Solve one problem of a family (`method`): 4-3-4, cubic spline, quintic or via points.
+
+    Units are yours, used consistently. Coefficients are ascending in the chosen `basis`; peaks are exact
+    (from derivative roots), signed, with their instants. With `limits`, the answer checks them and reports
+    the minimal uniform time scaling (or applies it with `time_scaling: "apply"`).
+    """
+    return NumpyJSONResponse(planner.solve_problem(problem))

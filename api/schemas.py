@@ -1,0 +1,216 @@
+"""Response models of contract v1, declared for the docs, and the worked examples of the request body.
+
+The request models are the library's (``planner.schema.PlanProblem``). The response models here are
+documentation: the routes serialize the library's dict with orjson (see ``api.responses``) and never
+validate large numeric arrays through pydantic. Numbers are in the caller's units (the seeds use degrees
+and seconds); ``[..dof]`` is one value per joint, joints numbered from 0.
+"""
+from __future__ import annotations
+
+from typing import Any, Literal, Union
+
+from pydantic import BaseModel, Field
+
+Quantity = Literal["velocity", "acceleration", "jerk"]
+
+
+class Segment(BaseModel):
+    start_time: float = Field(description="Segment start t_i (s).")
+    end_time: float = Field(description="Segment end t_{i+1} (s).")
+    degree: int = Field(description="Polynomial degree of the segment.")
+    coefficients: list[list[float]] = Field(
+        description="Per joint, ascending coefficients c0, c1, ... of c0 + c1 x + ..., x as `basis` says "
+        "(local: t - t_i; normalized: (t - t_i)/(t_{i+1} - t_i); absolute: t)."
+    )
+
+
+class Knots(BaseModel):
+    time: list[float] = Field(description="Knot times (the breaks), s.")
+    position: list[list[float]] = Field(description="Position at each knot, [..dof] per knot.")
+    velocity: list[list[float]] = Field(description="Velocity at each knot (units/s).")
+    acceleration: list[list[float]] = Field(description="Acceleration at each knot (units/s^2).")
+
+
+class Peak(BaseModel):
+    joint: int = Field(description="Joint index.")
+    value: float = Field(description="Signed value at the maximum of |quantity| (exact, from derivative roots).")
+    time: float = Field(description="Instant of that maximum (s).")
+
+
+class Peaks(BaseModel):
+    velocity: list[Peak] = Field(description="One entry per joint.")
+    acceleration: list[Peak] = Field(description="One entry per joint.")
+    jerk: list[Peak] = Field(description="One entry per joint.")
+
+
+class Violation(BaseModel):
+    joint: int
+    quantity: Quantity
+    peak: float = Field(description="Signed exact peak.")
+    limit: float = Field(description="The limit it exceeds.")
+    time: float = Field(description="Instant of the peak (s).")
+
+
+class LimitsCheck(BaseModel):
+    satisfied: bool = Field(description="True when every exact peak is within its limit.")
+    violations: list[Violation]
+
+
+class Binding(BaseModel):
+    joint: int = Field(description="Joint whose limit sets the factor.")
+    quantity: Quantity
+    time: float = Field(description="Instant of the binding peak in the unscaled trajectory (s).")
+    scaled_time: float = Field(description="The same instant in the scaled trajectory (s).")
+
+
+class TimeScaling(BaseModel):
+    factor: float = Field(description="New duration / old duration of the minimal uniform time scaling.")
+    duration: float = Field(description="Duration of the scaled trajectory (s).")
+    binding: Binding | None = Field(description="What binds the factor; null when the motion is stationary.")
+    applied: bool = Field(description="True when the returned trajectory is the scaled one (time_scaling 'apply').")
+    notes: list[str] = Field(description="Side effects, e.g. non-zero boundary velocities divided by the factor.")
+
+
+class ColumnSamples(BaseModel):
+    """profile_format 'columns' (default)."""
+
+    time: list[float] = Field(description="Sample instants (s).")
+    position: list[list[float]] = Field(description="[..dof] per sample.")
+    velocity: list[list[float]]
+    acceleration: list[list[float]]
+    jerk: list[list[float]]
+
+
+class RosTime(BaseModel):
+    sec: int
+    nanosec: int
+
+
+class RosPoint(BaseModel):
+    positions: list[float]
+    velocities: list[float]
+    accelerations: list[float]
+    time_from_start: RosTime = Field(description="From the trajectory start, as builtin_interfaces/Duration.")
+
+
+class RosSamples(BaseModel):
+    """profile_format 'ros': trajectory_msgs/JointTrajectory-style."""
+
+    joint_names: list[str]
+    points: list[RosPoint]
+
+
+class SolverInfo(BaseModel):
+    backend: str = Field(description="Numerical path taken, e.g. 'dense-lu', 'sparse-lu+reduced-kkt', 'qpoases'.")
+    solve_time_s: float = Field(description="Wall time of the solve (s).")
+
+
+class PlanResponse(BaseModel):
+    """Contract v1 of POST /v1/plan: exactly what ``planner.plan(body)`` returns."""
+
+    method: Literal["four_three_four", "cubic_spline", "quintic", "via_points"]
+    dof: int = Field(description="Number of joints.")
+    duration: float = Field(description="t_f - t_0 (s).")
+    breaks: list[float] = Field(description="t_0 < ... < t_m (s).")
+    basis: Literal["local", "normalized", "absolute"]
+    segments: list[Segment]
+    knots: Knots
+    peaks: Peaks
+    limits_check: LimitsCheck | None = Field(description="null when no limits are given.")
+    time_scaling: TimeScaling | None = Field(description="null without limits or with time_scaling 'none'.")
+    samples: Union[ColumnSamples, RosSamples]
+    solver: SolverInfo
+
+
+class ErrorItem(BaseModel):
+    loc: list[Union[str, int]] = Field(description="Where: ['body', <method>, <field>, ...]; empty for solver errors.")
+    msg: str = Field(description="The field and the rule it breaks, or the solver's reason.")
+    type: str = Field(description="Machine-readable kind, e.g. 'finite_number', 'times_order', 'infeasible'.")
+    input: Any = Field(None, description="The offending input when it is small (non-finite numbers as strings).")
+    ctx: dict[str, Any] | None = None
+
+
+class ErrorResponse(BaseModel):
+    detail: list[ErrorItem]
+
+
+class MessageResponse(BaseModel):
+    detail: str
+
+
+class Health(BaseModel):
+    status: Literal["ok", "starting"]
+
+
+# --- worked examples (the seed problems), shown and runnable in /docs ---
+
+SEED_SPLINE = {
+    "method": "cubic_spline",
+    "times": [1, 2, 2.5, 4],
+    "positions": [45, 90, -45, 45],
+    "limits": {"velocity": 250, "acceleration": 1000},
+}
+SEED_FOUR_THREE_FOUR = {"method": "four_three_four", "times": [0, 2, 4, 6], "positions": [0, 10, 80, 90], "basis": "absolute"}
+SEED_QUINTIC = {
+    "method": "quintic",
+    "times": [0, 3],
+    "start": {"position": [45, -1]},
+    "goal": {"position": [-90, 1]},
+    "limits": {"velocity": [120, 1.8], "acceleration": [150, 2.0]},
+}
+SEED_TIMING_LAW = {
+    "method": "quintic",
+    "times": [0, 2],
+    "start": {"position": 0, "velocity": 0.5},
+    "goal": {"position": 1},
+    "basis": "normalized",
+}
+SEED_VIA_POINTS = {
+    "method": "via_points",
+    "times": [0, 2, 4],
+    "positions": [[0, 1.5707963267948966], [0.5317541634481457, 0.25268025514207865], [3, 1.5707963267948966]],
+}
+ROS_PROFILE = {
+    "method": "quintic",
+    "times": [0, 1],
+    "start": {"position": [0, 0]},
+    "goal": {"position": [1, -1]},
+    "samples": 5,
+    "profile_format": "ros",
+    "joint_names": ["shoulder", "elbow"],
+}
+
+PLAN_EXAMPLES: dict[str, dict] = {
+    "seed_001_cubic_spline": {
+        "summary": "Seed 001: cubic spline through 4 knots, V=250, A=1000",
+        "description": "Clamped cubic spline (degrees). Peak velocity -308.1115 at t=2.2722 exceeds 250: "
+        "minimal uniform time-scaling factor 1.2324, scaled duration 3.6973 s.",
+        "value": SEED_SPLINE,
+    },
+    "seed_000_four_three_four": {
+        "summary": "Seed 000: 4-3-4 pick-and-place, absolute-time coefficients",
+        "description": "Travel segment q(t) = 90 - 127.5 t + 56.25 t^2 - 6.25 t^3; knot velocities 22.5 at t=2 and t=4.",
+        "value": SEED_FOUR_THREE_FOUR,
+    },
+    "seed_003_quintic_two_joints": {
+        "summary": "Seed 003: quintic rest-to-rest, 2-joint RP robot with per-joint bounds",
+        "description": "Peak velocities -84.375 (joint 0) and 1.25 (joint 1); minimal scaled duration 2.4028 s, "
+        "bound by joint 1 acceleration.",
+        "value": SEED_QUINTIC,
+    },
+    "seed_002_timing_law": {
+        "summary": "Seed 002: quintic timing law s(tau), state-to-rest",
+        "description": "Start speed 0.5: normalized coefficients [0, 1, 0, 4, -7, 3].",
+        "value": SEED_TIMING_LAW,
+    },
+    "seed_004_via_points": {
+        "summary": "Seed 004: via-point cubic spline for a PR robot",
+        "description": "No stop at the via point: knot velocity at t=2 is [1.125, 0].",
+        "value": SEED_VIA_POINTS,
+    },
+    "ros_profile": {
+        "summary": "ROS JointTrajectory-style samples with joint names",
+        "description": "profile_format 'ros': points with positions/velocities/accelerations/time_from_start.",
+        "value": ROS_PROFILE,
+    },
+}

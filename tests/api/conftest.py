@@ -1,0 +1,23 @@
+"""Shared fixtures: an in-process client of the real app (lifespan run, so the solvers are warm)."""
+from __future__ import annotations
+
+import copy
+
+import pytest
+from fastapi.testclient import TestClient
+
+from api.app import app
+
+
+@pytest.fixture(scope="session")
+def client():
+    """TestClient of ``api.app:app``; server exceptions become 500 responses, as a client would see them."""
+    with TestClient(app, raise_server_exceptions=False) as test_client:
+        yield test_client
+
+
+def without_solve_time(response: dict) -> dict:
+    """A plan response with the one field that differs between two runs (the wall time) removed."""
+    response = copy.deepcopy(response)
+    response["solver"].pop("solve_time_s")
+    return response
