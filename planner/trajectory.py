@@ -107,6 +107,8 @@ class PiecewisePolynomial:
         """
         stack = self.derivative_stack()
         m, dof, n = self.coefficients.shape
+        if m * dof <= 64:
+            return self._peaks_batched(stack, tuple(orders))
         values, times = np.zeros((len(orders), dof)), np.zeros((len(orders), dof))
         for i, r in enumerate(orders):
             width = n - r  # coefficients of derivative r that can be non-zero
@@ -130,6 +132,27 @@ class PiecewisePolynomial:
             joints = np.arange(dof)
             values[i] = candidates[segment, joints, slot]
             times[i] = self.breaks[segment] + tau[segment, joints, slot] * self.intervals[segment]
+        return values, times
+
+    def _peaks_batched(self, stack: np.ndarray, orders: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """peaks() for small trajectories: every order in one root finding and one evaluation (fewer calls)."""
+        m, dof, n = self.coefficients.shape
+        top = stack.shape[0] - 1
+        index = np.asarray(orders)
+        p = stack[np.minimum(index, top)].reshape(-1, n)  # (R*m*dof, n)
+        q = stack[np.minimum(index + 1, top)].reshape(-1, n)[:, : max(n - 1, 1)]
+        roots = unit_interval_roots(q)
+        tau = np.concatenate([np.tile([0.0, 1.0], (p.shape[0], 1)), np.where(np.isnan(roots), 0.0, roots)], axis=1)
+        candidates = horner(p[:, None, :], tau)  # (rows, k)
+        k = tau.shape[1]
+        shape = (len(orders), m, dof, k)
+        flat = np.abs(candidates).reshape(shape).transpose(0, 2, 1, 3).reshape(len(orders), dof, m * k)
+        best = np.argmax(flat, axis=2)
+        segment, slot = np.divmod(best, k)
+        rows = ((np.arange(len(orders))[:, None] * m + segment) * dof + np.arange(dof)[None, :])
+        values = candidates[rows, slot]
+        times = self.breaks[segment] + tau[rows, slot] * self.intervals[segment]
+        values = np.where(index[:, None] <= top, values, 0.0)
         return values, times
 
     def peak(self, derivative: int) -> tuple[np.ndarray, np.ndarray]:

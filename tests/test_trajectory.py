@@ -126,3 +126,13 @@ def test_continuity_and_interpolation(body, continuity):
         for order in (1, 2):
             values = trajectory.knot_values(order)
             np.testing.assert_allclose(values[0], values[-1], atol=1e-9 * np.abs(values).max())
+
+
+def test_batched_and_per_order_peaks_agree():
+    """Small trajectories take a batched path, large ones a per-order path: same answers."""
+    trajectory = random_trajectory(np.random.default_rng(11), m=40, dof=3, degree=5)
+    assert trajectory.segment_count * trajectory.dof > 64
+    value, at = trajectory.peaks((1, 2, 3))
+    batched_value, batched_at = trajectory._peaks_batched(trajectory.derivative_stack(), (1, 2, 3))
+    np.testing.assert_allclose(value, batched_value, rtol=1e-12)
+    np.testing.assert_allclose(at, batched_at, rtol=1e-12)
