@@ -6,6 +6,7 @@
 | ``planner.InvalidProblem``, ``InfeasibleProblem``, ``SolverFailure`` | 422 |
 | ``planner.SolverTimeout`` | 503 (Retry-After) |
 | body over ``max_body_bytes`` | 413 (FastAPI's own ``max_body_size``) |
+| a body that is not UTF-8 (FastAPI: 400) | 422, like broken JSON |
 | anything else | 500, logged, no traceback in the body |
 
 Every error body is ``{"detail": [{"loc", "msg", "type", ...}]}``, FastAPI's shape. FastAPI's default
@@ -21,7 +22,9 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.exception_handlers import http_exception_handler
+from fastapi.responses import JSONResponse, Response
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from planner import InfeasibleProblem, InvalidProblem, PlannerError, SolverFailure, SolverTimeout
 
@@ -110,6 +113,14 @@ async def planner_error_handler(request: Request, error: PlannerError) -> JSONRe
     return JSONResponse(status_code=status, content={"detail": planner_error_detail(error)}, headers=headers)
 
 
+async def http_error_handler(request: Request, error: StarletteHTTPException) -> Response:
+    """FastAPI answers 400 for a body it cannot decode (not UTF-8): a broken body is a 422 here, like broken JSON."""
+    if error.status_code == 400 and error.detail == "There was an error parsing the body":
+        detail = [{"loc": ["body"], "msg": "the body is not valid JSON (UTF-8 text expected)", "type": "json_invalid"}]
+        return JSONResponse(status_code=422, content={"detail": detail})
+    return await http_exception_handler(request, error)
+
+
 async def unexpected_error_handler(request: Request, error: Exception) -> JSONResponse:
     logger.exception("unexpected error on %s %s", request.method, request.url.path)
     return JSONResponse(
@@ -122,4 +133,5 @@ def install_error_handlers(app: FastAPI) -> None:
     """Register every handler above on ``app``."""
     app.add_exception_handler(RequestValidationError, request_validation_handler)
     app.add_exception_handler(PlannerError, planner_error_handler)
+    app.add_exception_handler(StarletteHTTPException, http_error_handler)
     app.add_exception_handler(Exception, unexpected_error_handler)

@@ -64,13 +64,15 @@ def sample_times(problem, start: float, end: float) -> np.ndarray:
     if problem.sample_period is None:
         return np.linspace(start, end, problem.samples or DEFAULT_SAMPLES)
     period = problem.sample_period
-    count = math.floor((end - start) / period * (1 + 1e-12)) + 1
-    if count + 1 > CAPS.max_samples or (count + 1) * problem.dof > CAPS.max_sample_values:
+    steps = (end - start) / period * (1 + 1e-12)  # may be inf for a denormal period
+    if not steps < min(CAPS.max_samples, CAPS.max_sample_values // problem.dof):
         raise InvalidProblem(
-            f"sample_period {period!r} over the duration {end - start!r} gives {count + 1} samples x {problem.dof} joints, "
+            f"sample_period {period!r} over the duration {end - start!r} gives more than "
+            f"{min(CAPS.max_samples, CAPS.max_sample_values // problem.dof)} samples for {problem.dof} joints, "
             f"above the caps ({CAPS.max_samples} samples, {CAPS.max_sample_values} values)",
             loc=("sample_period",),
         )
+    count = math.floor(steps) + 1
     times = start + period * np.arange(count)
     if end - times[-1] > 1e-9 * period:
         times = np.append(times, end)
