@@ -66,9 +66,9 @@ def sample_times(problem, start: float, end: float) -> np.ndarray:
     period = problem.sample_period
     steps = (end - start) / period * (1 + 1e-12)  # may be inf for a denormal period
     if not steps < min(CAPS.max_samples, CAPS.max_sample_values // problem.dof):
+        count = f"{math.floor(steps) + 2}" if math.isfinite(steps) else "unboundedly many"
         raise InvalidProblem(
-            f"sample_period {period!r} over the duration {end - start!r} gives more than "
-            f"{min(CAPS.max_samples, CAPS.max_sample_values // problem.dof)} samples for {problem.dof} joints, "
+            f"sample_period {period!r} over the duration {end - start!r} gives {count} samples x {problem.dof} joints, "
             f"above the caps ({CAPS.max_samples} samples, {CAPS.max_sample_values} values)",
             loc=("sample_period",),
         )
@@ -140,13 +140,9 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
     breaks = trajectory.breaks
     bounds = breaks.tolist()
     degrees = trajectory.degrees.tolist()
-    if min(degrees) == coefficients.shape[2] - 1:
-        per_segment = coefficients.tolist()
-    else:  # mixed degrees (4-3-4): trim the zero padding
-        per_segment = [coefficients[i, :, : d + 1].tolist() for i, d in enumerate(degrees)]
     segments = [
-        {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c}
-        for i, (d, c) in enumerate(zip(degrees, per_segment))
+        {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": coefficients[i, :, : d + 1]}
+        for i, d in enumerate(degrees)
     ]
     times = sample_times(problem, trajectory.start_time, trajectory.end_time)
     sampled = trajectory.evaluate_orders(times, 4)
@@ -199,7 +195,8 @@ def check_finite(response: dict) -> None:
 
 
 def to_json_types(response: dict) -> dict:
-    """The response with its numpy arrays (top level and one level down) as lists; the rest is plain already."""
+    """The response with its numpy arrays as lists (they sit at the top level, one level down, and in the
+    segments' coefficients); everything else is plain already."""
 
     def plain(value):
         if isinstance(value, np.ndarray):
@@ -208,4 +205,6 @@ def to_json_types(response: dict) -> dict:
             return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in value.items()}
         return value
 
-    return {k: plain(v) for k, v in response.items()}
+    out = {k: plain(v) for k, v in response.items()}
+    out["segments"] = [{**s, "coefficients": s["coefficients"].tolist()} for s in response["segments"]]
+    return out
