@@ -290,20 +290,24 @@ def _solve_large(n: int, rows, cols, vals, right):
     if lower >= 0 and upper >= 0 and lower + upper < 64:
         banded = np.zeros((lower + upper + 1, n))
         banded[upper + r - cols, cols] = vals
+        permuted = right[order]
         try:
-            solution = solve_banded((lower, upper), banded, right[order], check_finite=False)
+            solution = solve_banded((lower, upper), banded, permuted, check_finite=False)
         except np.linalg.LinAlgError:
             raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
-        backend = "banded-lu"
+        residual = -permuted  # A_perm x - b_perm, one diagonal of the band at a time
+        for offset in range(-lower, upper + 1):
+            lo, hi = max(0, -offset), n - max(0, offset)
+            residual[lo:hi] += banded[upper - offset, lo + offset : hi + offset, None] * solution[lo + offset : hi + offset]
+        return solution, residual, "banded-lu"
     else:
         matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n, n))
         try:
             solution = sparse_linalg.splu(matrix).solve(right)
         except RuntimeError:
             raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
-        backend = "sparse-lu"
-    residual = sparse.csr_matrix((vals, (rows, cols)), shape=(n, n)) @ solution - right
-    return solution, residual, backend
+        residual = sparse.csr_matrix((vals, (rows, cols)), shape=(n, n)) @ solution - right
+        return solution, residual, "sparse-lu"
 
 
 def _raise_if_violated(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray], prefix: str) -> None:
