@@ -1,42 +1,245 @@
-"""The ``planner`` command line: solve a problem file, or serve the HTTP API.
+"""The ``planner`` command line: worked problems, plans, minimum-time comparisons, plots, the HTTP service.
 
-Exit codes: 0 success, 1 expected values not reproduced, 2 bad input (message on stderr).
+    planner problems                                list the worked problems
+    planner solve FILE|NAME [--json] [--plot out.png|out.svg] [--jerk]
+    planner min-time FILE|NAME [--json] [--plot out.png|out.svg]
+    planner serve [--host --port --workers --log-level]
+
+FILE is a problem file (``problems/*.json`` format: a ``body`` with ``expected`` values) or a bare request
+body; NAME is a problem of the library. ``solve`` runs the problem's endpoint (a min-time problem prints
+the comparison). Exit codes: 0 success, 1 expected values not reproduced, 2 bad input (message on stderr).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 
 from .errors import PlannerError
 
+EXIT_OK, EXIT_EXPECTED, EXIT_BAD_INPUT = 0, 1, 2
 
-def _load(path: str) -> dict:
-    with open(path, encoding="utf-8") as handle:
-        data = json.load(handle)
-    return data.get("body", data) if isinstance(data, dict) else data
+
+class BadInput(Exception):
+    """A file, name or option the CLI cannot use; printed on stderr, exit 2."""
+
+
+def _load(source: str) -> dict:
+    """A problem dict {name?, endpoint, body, expected?} from a file path or a library name."""
+    if os.path.exists(source):
+        try:
+            with open(source, encoding="utf-8") as handle:
+                data = json.load(handle)
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise BadInput(f"cannot read {source}: {error}") from None
+        if not isinstance(data, dict):
+            raise BadInput(f"{source}: expected a JSON object (a problem file or a request body)")
+        if "body" in data:
+            if not isinstance(data["body"], dict):
+                raise BadInput(f"{source}: body must be a JSON object")
+            return {"name": data.get("name", source), "endpoint": data.get("endpoint", "/v1/plan"), **data}
+        return {"name": source, "endpoint": "/v1/plan", "body": data, "expected": []}
+    import problems
+
+    problem = problems.get(source)
+    if problem is None:
+        known = ", ".join(problems.all_problems())
+        raise BadInput(f"{source}: no such file, and no problem of that name (known: {known})")
+    return problem
+
+
+def _plot_format(path: str | None) -> str | None:
+    if path is None:
+        return None
+    extension = os.path.splitext(path)[1].lower().lstrip(".")
+    if extension not in ("png", "svg"):
+        raise BadInput(f"--plot {path}: the file must end in .png or .svg")
+    return extension
+
+
+# ---------- number formatting ----------
+
+def _num(value: float, digits: int = 7) -> str:
+    """Up to `digits` significant digits, no trailing noise (1e-13 -> 0 relative to `scale` callers pass)."""
+    if value == 0 or abs(value) < 1e-12:
+        return "0"
+    return f"{value:.{digits}g}"
+
+
+def _clean(row: list[float]) -> list[float]:
+    """Round-off (below 1e-10 of the row's largest entry) shown as 0."""
+    scale = max((abs(v) for v in row), default=0.0)
+    return [0.0 if abs(v) <= 1e-10 * scale else v for v in row]
+
+
+BASIS_VARIABLE = {"normalized": "tau = (t - t_i)/(t_i+1 - t_i)", "local": "t - t_i", "absolute": "t"}
+
+
+def _joint_names(body: dict, dof: int) -> list[str]:
+    names = body.get("joint_names")
+    return list(names) if isinstance(names, list) and len(names) == dof else [f"joint {j}" for j in range(dof)]
+
+
+def _plan_summary(problem: dict, result: dict) -> list[str]:
+    body = result
+    dof = body["dof"]
+    names = _joint_names(problem["body"], dof)
+    lines = [
+        f"{body['method']}: {dof} joint{'s' if dof > 1 else ''}, duration {_num(body['duration'])} s, "
+        f"breaks [{', '.join(_num(t) for t in body['breaks'])}]",
+        "",
+        f"Coefficients per segment (ascending, x = {BASIS_VARIABLE[body['basis']]}, basis {body['basis']}):",
+    ]
+    for i, segment in enumerate(body["segments"]):
+        lines.append(f"  segment {i}  [{_num(segment['start_time'])}, {_num(segment['end_time'])}]  degree {segment['degree']}")
+        for j, row in enumerate(segment["coefficients"]):
+            lines.append(f"    {names[j]:>14}: " + "  ".join(f"{_num(c):>12}" for c in _clean(row)))
+    knots = body["knots"]
+    lines += ["", "Knots:", f"  {'t [s]':>10}  {'joint':>14}  {'position':>12}  {'velocity':>12}  {'acceleration':>12}"]
+    for k, t in enumerate(knots["time"]):
+        for j in range(dof):
+            cells = [_num(knots[q][k][j]) for q in ("position", "velocity", "acceleration")]
+            lines.append(f"  {_num(t) if j == 0 else '':>10}  {names[j]:>14}  " + "  ".join(f"{c:>12}" for c in cells))
+    limits = (problem["body"].get("limits") or {})
+    lines += ["", "Peaks (exact, signed):"]
+    for quantity in ("velocity", "acceleration", "jerk"):
+        for entry in body["peaks"][quantity]:
+            limit = limits.get(quantity)
+            if isinstance(limit, list):
+                limit = limit[entry["joint"]] if entry["joint"] < len(limit) else None
+            check = ""
+            if limit is not None:
+                check = f"  limit {_num(limit)}  {'ok' if abs(entry['value']) <= limit * (1 + 1e-12) else 'EXCEEDED'}"
+            lines.append(f"  {quantity:>12}  {names[entry['joint']]:>14}  {_num(entry['value'], 8):>14} at t = {_num(entry['time'], 6)}{check}")
+    check = body["limits_check"]
+    if check is None:
+        lines.append("Limit check: no limits given")
+    elif check["satisfied"]:
+        lines.append("Limit check: satisfied")
+    else:
+        lines.append("Limit check: violated")
+        for v in check["violations"]:
+            lines.append(f"  {names[v['joint']]} {v['quantity']}: |{_num(v['peak'], 8)}| > {_num(v['limit'])} at t = {_num(v['time'], 6)}")
+    scaling = body["time_scaling"]
+    if scaling is not None:
+        binding = scaling["binding"]
+        where = "" if binding is None else (
+            f" (binding: {names[binding['joint']]} {binding['quantity']} at t = {_num(binding['time'], 6)}"
+            f" -> {_num(binding['scaled_time'], 6)})"
+        )
+        state = "applied" if scaling["applied"] else "reported, not applied"
+        lines.append(f"Time scaling ({state}): factor {_num(scaling['factor'], 6)}, new duration {_num(scaling['duration'], 6)} s{where}")
+        lines += [f"  note: {note}" for note in scaling["notes"]]
+    return lines
+
+
+def _min_time_table(result: dict) -> list[str]:
+    header = f"  {'method':<20} {'status':<15} {'duration [s]':>12} {'/ uniform':>9} {'max limit ratio':>15} {'solve [ms]':>10}  detail"
+    lines = [
+        f"{result['method']}: {result['dof']} joint{'s' if result['dof'] > 1 else ''}, planned duration {_num(result['planned_duration'])} s",
+        "",
+        header,
+    ]
+    for name, entry in result["methods"].items():
+        ok = entry["status"] == "ok"
+        detail = []
+        if "gridpoints" in entry:
+            detail.append(f"gridpoints {entry['gridpoints']}")
+        if "mode" in entry:
+            detail.append(entry["mode"])
+        if "breaks" in entry:
+            detail.append("breaks [" + ", ".join(f"{t:.4f}" for t in entry["breaks"]) + "]")
+        if not ok and "message" in entry:
+            detail.append(entry["message"])
+        lines.append(
+            f"  {name:<20} {entry['status']:<15} {entry['duration'] if ok else float('nan'):>12.4f} "
+            f"{entry.get('ratio_to_uniform', float('nan')):>9.3f} {entry.get('max_limit_ratio', float('nan')):>15.4f} "
+            f"{1e3 * entry['solve_time_s']:>10.1f}  {'; '.join(detail)}".replace(" nan", "   -")
+        )
+    lines.append(f"fastest: {result['fastest'] or 'none'}")
+    return lines
+
+
+def _expected_report(problem: dict, result: dict) -> tuple[list[str], bool]:
+    expected = problem.get("expected") or []
+    if not expected:
+        return ["Expected values: none in this file"], True
+    import problems
+
+    checks = problems.check_all(problem, result)
+    passed = sum(c.ok for c in checks)
+    lines = [f"Expected values: {passed}/{len(checks)} reproduced" + ("" if passed == len(checks) else "  <-- NOT MET")]
+    lines += [f"  {c}" for c in checks]
+    return lines, passed == len(checks)
+
+
+def _run(source: str, endpoint: str | None, as_json: bool, plot: str | None, jerk: bool = False) -> int:
+    problem = _load(source)
+    fmt = _plot_format(plot)
+    endpoint = endpoint or problem["endpoint"]
+    body = problem["body"]
+    if endpoint == "/v1/min-time":
+        from .min_time import min_time
+
+        result = min_time(body)
+    else:
+        from .plan import plan
+
+        result = plan(body)
+    if fmt is not None:
+        from . import plot as plotting
+
+        title = problem.get("title")
+        data = plotting.min_time_figure(body, fmt, title=title) if endpoint == "/v1/min-time" else plotting.plan_figure(body, fmt, jerk=jerk, title=title)
+        try:
+            with open(plot, "wb") as handle:
+                handle.write(data)
+        except OSError as error:
+            raise BadInput(f"cannot write {plot}: {error}") from None
+    checks_ok = True
+    if as_json:
+        print(json.dumps(result, allow_nan=False))
+        if problem.get("expected") and endpoint == problem["endpoint"]:
+            _, checks_ok = _expected_report(problem, result)
+    else:
+        lines = []
+        if "title" in problem:
+            lines += [f"{problem['name']}: {problem['title']}", f"source: {problem.get('source', '-')}", ""]
+        lines += _min_time_table(result) if endpoint == "/v1/min-time" else _plan_summary(problem, result)
+        if endpoint == problem["endpoint"]:
+            report, checks_ok = _expected_report(problem, result)
+            lines += [""] + report
+        if fmt is not None:
+            lines.append(f"Figure written to {plot}")
+        print("\n".join(lines))
+    return EXIT_OK if checks_ok else EXIT_EXPECTED
 
 
 def _solve(args) -> int:
-    from .plan import plan
+    return _run(args.source, None, args.json, args.plot, args.jerk)
 
-    try:
-        body = _load(args.file)
-        result = plan(body)
-    except (OSError, json.JSONDecodeError) as error:
-        print(f"planner: cannot read {args.file}: {error}", file=sys.stderr)
-        return 2
-    except PlannerError as error:
-        print(f"planner: {error.message}", file=sys.stderr)
-        return 2
-    print(json.dumps(result, indent=None if args.json else 2))
-    return 0
+
+def _min_time(args) -> int:
+    return _run(args.source, "/v1/min-time", args.json, args.plot)
+
+
+def _problems(args) -> int:
+    import problems
+
+    rows = [problems.summary(p) for p in problems.all_problems().values()]
+    if args.json:
+        print(json.dumps(rows))
+        return EXIT_OK
+    width = max(len(r["name"]) for r in rows)
+    print(f"{'name':<{width}}  {'endpoint':<12}  {'method':<15}  {'source':<40}  title")
+    for r in rows:
+        print(f"{r['name']:<{width}}  {r['endpoint']:<12}  {r['method']:<15}  {r['source'][:40]:<40}  {r['title']}")
+    return EXIT_OK
 
 
 def _serve(args) -> int:
     """uvicorn on api.app:app; options left out default to PLANNER_HOST/PORT/WORKERS/LOG_LEVEL, then 127.0.0.1:8000, 1, info."""
-    import os
-
     import uvicorn
 
     host = args.host or os.environ.get("PLANNER_HOST", "127.0.0.1")
@@ -50,10 +253,20 @@ def _serve(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="planner", description="Joint-space trajectory planner.")
     sub = parser.add_subparsers(dest="command", required=True)
-    solve = sub.add_parser("solve", help="solve a problem file (a plan body, or a problem file with a 'body')")
-    solve.add_argument("file")
+    solve = sub.add_parser("solve", help="solve a problem file, a request body, or a library problem by name")
+    solve.add_argument("source", metavar="FILE|NAME")
     solve.add_argument("--json", action="store_true", help="print the exact API response on one line")
+    solve.add_argument("--plot", metavar="OUT.png|OUT.svg", help="also write the figure (PNG or SVG by extension)")
+    solve.add_argument("--jerk", action="store_true", help="add a jerk panel to the figure")
     solve.set_defaults(run=_solve)
+    min_time = sub.add_parser("min-time", help="compare the minimum-time methods on a problem (needs limits)")
+    min_time.add_argument("source", metavar="FILE|NAME")
+    min_time.add_argument("--json", action="store_true", help="print the exact API response on one line")
+    min_time.add_argument("--plot", metavar="OUT.png|OUT.svg", help="also write the velocity overlay of the methods")
+    min_time.set_defaults(run=_min_time)
+    listing = sub.add_parser("problems", help="list the worked problems")
+    listing.add_argument("--json", action="store_true", help="print the list as JSON (as GET /v1/problems)")
+    listing.set_defaults(run=_problems)
     serve = sub.add_parser("serve", help="start the HTTP service (uvicorn)")
     serve.add_argument("--host", help="bind address (env PLANNER_HOST, default 127.0.0.1)")
     serve.add_argument("--port", type=int, help="port (env PLANNER_PORT, default 8000)")
@@ -61,7 +274,14 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--log-level", help="uvicorn log level (env PLANNER_LOG_LEVEL, default info)")
     serve.set_defaults(run=_serve)
     args = parser.parse_args(argv)
-    return args.run(args)
+    try:
+        return args.run(args)
+    except BadInput as error:
+        print(f"planner: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except PlannerError as error:
+        print(f"planner: {error.message}", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -3,9 +3,13 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from api.routes import health, plan
+from api.routes import health, min_time, page, plan, plot, problems
 
 ROUTERS: list[APIRouter] = [
     health.router,
     plan.router,
+    min_time.router,
+    plot.router,
+    problems.router,
+    page.router,
 ]

@@ -1,0 +1,54 @@
+# Trajectory planner HTTP service (contract v1).
+#
+#   docker build -t trajectory-planner .
+#   docker run --rm -p 8000:8000 trajectory-planner
+#
+# Configuration is by environment: PLANNER_WORKERS (uvicorn worker processes), PLANNER_LOG_LEVEL, the
+# request caps of planner/caps.py (PLANNER_MAX_KNOTS, PLANNER_QP_MAX_WALL_TIME_S, ...) and the service
+# settings of api/settings.py (PLANNER_MAX_BODY_BYTES, ...). The image needs no network at run time:
+# /docs serves its own assets and everything the wheel carries is installed.
+
+# ---- stage 1: the project's wheel. The source tree stays in this stage; only the wheel moves on, so
+# the service runs from the installed package, exactly as a user's pip install would.
+FROM python:3.11-slim AS wheel
+WORKDIR /src
+COPY . .
+RUN pip wheel --no-cache-dir --no-deps --wheel-dir /wheels .
+
+# ---- stage 2: the runtime image. No compilers: every dependency is installed from a binary wheel.
+FROM python:3.11-slim
+
+ENV PYTHONUNBUFFERED=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    PIP_ROOT_USER_ACTION=ignore
+
+RUN groupadd --gid 10001 planner \
+    && useradd --no-log-init --uid 10001 --gid 10001 --create-home --shell /usr/sbin/nologin planner
+WORKDIR /home/planner
+
+# Dependency layer: only pyproject.toml's [project].dependencies, so a code change does not reinstall them.
+COPY pyproject.toml /tmp/pyproject.toml
+RUN python -c "import tomllib; deps = tomllib.load(open('/tmp/pyproject.toml', 'rb'))['project']['dependencies']; open('/tmp/requirements.txt', 'w').write('\n'.join(deps) + '\n')" \
+    && pip install --no-cache-dir --only-binary=:all: -r /tmp/requirements.txt \
+    && rm /tmp/pyproject.toml /tmp/requirements.txt
+
+# Source layer: the project itself, without its dependencies (already above), then a check that the
+# installed package imports (the working directory holds no source, so nothing imports from a tree).
+COPY --from=wheel /wheels /tmp/wheels
+RUN pip install --no-cache-dir --no-deps /tmp/wheels/*.whl \
+    && rm -rf /tmp/wheels \
+    && pip check \
+    && python -c "import planner, api.app"
+
+USER 10001:10001
+
+ENV PLANNER_WORKERS=1 \
+    PLANNER_LOG_LEVEL=info
+
+EXPOSE 8000
+
+# /healthz answers 200 once the solvers are warm, 503 before; any other outcome is a failure.
+HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
+    CMD ["python", "-c", "import http.client, sys; c = http.client.HTTPConnection('127.0.0.1', 8000, timeout=4); c.request('GET', '/healthz'); sys.exit(c.getresponse().status != 200)"]
+
+CMD ["planner", "serve", "--host", "0.0.0.0", "--port", "8000"]

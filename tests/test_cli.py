@@ -1,0 +1,123 @@
+"""The ``planner`` command line: summaries, --json, --plot, min-time table, problem list, exit codes."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import planner
+import problems
+from planner.cli import main
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+
+
+def run(capsys, *argv) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_solve_by_name_prints_the_seed_001_summary(capsys):
+    code, out, err = run(capsys, "solve", "seed-001-spline-bounds")
+    assert code == 0 and err == ""
+    assert "x = tau = (t - t_i)/(t_i+1 - t_i), basis normalized" in out
+    assert "310.7143" in out and "-503.0357" in out  # coefficients a2 and c3
+    assert "-175.7143" in out and "-215.3571" in out  # knot velocities
+    assert "-308.11151 at t = 2.27218  limit 250  EXCEEDED" in out
+    assert "factor 1.23245, new duration 3.69734 s" in out
+    assert "Expected values: 19/19 reproduced" in out
+
+
+def test_solve_json_is_the_exact_library_response(capsys):
+    code, out, _ = run(capsys, "solve", "seed-000-four-three-four", "--json")
+    answer = json.loads(out)
+    library = planner.plan(problems.get("seed-000-four-three-four")["body"])
+    assert code == 0
+    answer["solver"].pop("solve_time_s"), library["solver"].pop("solve_time_s")
+    assert answer == library
+    assert answer["segments"][1]["coefficients"][0] == pytest.approx([90, -127.5, 56.25, -6.25], abs=1e-9)
+
+
+def test_solve_a_bare_body_file(tmp_path, capsys):
+    path = tmp_path / "quintic.json"
+    path.write_text(json.dumps({"method": "quintic", "times": [0, 2], "start": {"position": 0, "velocity": 0.5}, "goal": {"position": 1}}))
+    code, out, _ = run(capsys, "solve", str(path))
+    assert code == 0
+    assert "velocity" in out and "Expected values: none in this file" in out
+
+
+def test_unmet_expected_values_exit_1(tmp_path, capsys):
+    problem = dict(problems.get("seed-003-rp-quintic"))
+    problem["expected"] = [{"path": "time_scaling.duration", "value": 2.5, "tolerance": 1e-3}]
+    path = tmp_path / "wrong.json"
+    path.write_text(json.dumps(problem))
+    code, out, _ = run(capsys, "solve", str(path))
+    assert code == 1
+    assert "Expected values: 0/1 reproduced" in out and "got 2.402811414" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["solve", "no-such-problem"], "no such file, and no problem of that name"),
+        (["solve", "seed-000-four-three-four", "--plot", "/tmp/figure.gif"], "must end in .png or .svg"),
+        (["min-time", "seed-000-four-three-four"], "limits: Field required"),
+    ],
+)
+def test_bad_input_exits_2_with_the_message_on_stderr(capsys, argv, message):
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == ""
+    assert message in err
+
+
+def test_broken_json_file_exits_2(tmp_path, capsys):
+    path = tmp_path / "broken.json"
+    path.write_text('{"method": "cubic_spline", "times": [0, 1], ')
+    code, _, err = run(capsys, "solve", str(path))
+    assert code == 2 and f"cannot read {path}" in err
+
+
+def test_invalid_body_exits_2_naming_the_rule(tmp_path, capsys):
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps({"method": "cubic_spline", "times": [0, 2, 1], "positions": [0, 1, 2]}))
+    code, _, err = run(capsys, "solve", str(path))
+    assert code == 2 and "times must be strictly increasing: times[2]=1.0 <= times[1]=2.0" in err
+
+
+def test_min_time_prints_the_four_methods(capsys):
+    code, out, _ = run(capsys, "min-time", "min-time-seed-003")
+    assert code == 0
+    rows = {line.split()[0]: line.split() for line in out.splitlines() if line.startswith("  ") and len(line.split()) > 3}
+    assert {"uniform_scaling", "toppra", "ruckig", "optimized_durations"} <= set(rows)
+    assert rows["uniform_scaling"][2] == "2.4028" and rows["ruckig"][2] == "2.0111"
+    assert "fastest: ruckig" in out and "Expected values: 6/6 reproduced" in out
+
+
+def test_solve_writes_png_and_svg_plots(tmp_path, capsys):
+    png, svg = tmp_path / "f.png", tmp_path / "f.svg"
+    assert run(capsys, "solve", "seed-003-rp-quintic", "--plot", str(png))[0] == 0
+    assert run(capsys, "solve", "seed-003-rp-quintic", "--plot", str(svg), "--jerk")[0] == 0
+    assert png.read_bytes().startswith(b"\x89PNG") and "<svg" in svg.read_text()
+    assert "jerk [units/s³]" in svg.read_text()
+
+
+def test_problems_lists_every_file(capsys):
+    code, out, _ = run(capsys, "problems", "--json")
+    assert code == 0
+    assert [p["name"] for p in json.loads(out)] == list(problems.all_problems())
+    code, out, _ = run(capsys, "problems")
+    assert "panda-pick-and-place" in out and "/v1/min-time" in out
+
+
+def test_console_script_runs_as_a_subprocess():
+    result = subprocess.run(
+        [sys.executable, "-m", "planner.cli", "solve", "seed-002-timing-law"], cwd=REPOSITORY, capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+    assert "Expected values: 8/8 reproduced" in result.stdout
+    bad = subprocess.run([sys.executable, "-m", "planner.cli", "solve", "nothing-here"], cwd=REPOSITORY, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "planner: nothing-here" in bad.stderr

@@ -1,0 +1,83 @@
+"""planner.plot: figures of plans and min-time comparisons; matplotlib stays out of planning."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import problems
+from planner.errors import InvalidProblem
+from planner.plot import draw_plan, min_time_figure, plan_figure
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+
+
+def test_planning_and_the_app_never_import_matplotlib():
+    script = (
+        "import sys\n"
+        "import api.app, planner\n"
+        "from fastapi.testclient import TestClient\n"
+        "from planner.min_time import min_time\n"
+        "body = {'method': 'cubic_spline', 'times': [1, 2, 2.5, 4], 'positions': [45, 90, -45, 45], 'limits': {'velocity': 250}}\n"
+        "planner.plan(body); min_time({**body, 'methods': ['uniform_scaling', 'ruckig']})\n"
+        "with TestClient(api.app.app) as client:\n"
+        "    assert client.post('/v1/plan', json=body).status_code == 200\n"
+        "    assert client.get('/').status_code == 200\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'matplotlib'))\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], cwd=REPOSITORY, capture_output=True, text=True, timeout=180)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip().splitlines()[-1] == "[]"
+
+
+def figure_of(name: str, jerk: bool = False):
+    from planner.families import SOLVERS
+    from planner.plan import parse_problem
+
+    problem = parse_problem(problems.get(name)["body"])
+    return draw_plan(problem, SOLVERS[problem.method](problem)[0], jerk=jerk)
+
+
+def test_seed_001_figure_overlays_planned_and_scaled_motion():
+    figure = figure_of("seed-001-spline-bounds")
+    position, velocity, acceleration = (ax for ax in figure.axes if ax.get_visible())
+    labels = [text.get_text() for text in position.get_legend().get_texts()]
+    assert labels == ["joint 0", "planned, T = 3 s", "scaled k = 1.2324, T = 3.6973 s", "limit", "knots"]
+    texts = [t.get_text() for t in velocity.texts]
+    assert "-308.11 @ 2.272 s" in texts and "-250 @ 2.568 s" in texts and "±250" in texts
+    dashed = [line.get_ydata()[0] for line in velocity.get_lines() if line.get_linestyle() == "--"]
+    assert sorted(dashed) == [-250, 250]
+    assert velocity.get_xlim()[1] >= 4.6973  # the scaled motion ends at t1 + k T
+
+
+def test_mixed_units_get_one_column_per_joint():
+    figure = figure_of("seed-003-rp-quintic", jerk=True)
+    assert len(figure.axes) == 8  # 4 quantities x 2 joints (deg and m)
+    assert [figure.axes[0].get_title(), figure.axes[1].get_title()] == ["q1 (R, deg)", "q2 (P, m)"]
+
+
+def test_seven_joints_share_axes_and_label_only_the_most_loaded_peak():
+    figure = figure_of("panda-pick-and-place")
+    assert len(figure.axes) == 3
+    acceleration = figure.axes[2]
+    texts = [t.get_text() for t in acceleration.texts]
+    assert "panda_joint2: -7.5 @ 2.827 s" in texts and "panda_joint2 limit ±7.5" in texts
+
+
+def test_png_and_svg_bytes():
+    body = problems.get("seed-004-pr-via-point")["body"]
+    assert plan_figure(body, "png").startswith(b"\x89PNG\r\n\x1a\n")
+    assert b"<svg" in plan_figure(body, "svg")[:400]
+
+
+def test_min_time_figure_marks_failed_methods():
+    body = {**problems.get("min-time-seed-003")["body"], "limits": {"velocity": [120, 1.8], "acceleration": [150, 2.0], "jerk": 1e-9}}
+    svg = min_time_figure(body, "svg").decode()
+    assert "ruckig: failed" in svg and "uniform_scaling" in svg
+
+
+def test_bad_format_is_an_invalid_problem():
+    with pytest.raises(InvalidProblem, match="format must be one of png, svg"):
+        plan_figure(problems.get("seed-000-four-three-four")["body"], "jpeg")
