@@ -29,14 +29,19 @@ def validation_errors(error: ValidationError) -> list[dict]:
     return [{"loc": tuple(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in error.errors(include_url=False)]
 
 
-def parse_problem(body: dict):
-    """Validate a plan body; raises InvalidProblem naming every broken field and rule."""
+def validate(adapter: TypeAdapter, body):
+    """``adapter.validate_python(body)``, with pydantic's errors raised as InvalidProblem."""
     try:
-        return _ADAPTER.validate_python(body)
+        return adapter.validate_python(body)
     except ValidationError as error:
         errors = validation_errors(error)
         summary = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'body'}: {e['msg']}" for e in errors[:5])
         raise InvalidProblem(summary, errors=errors) from None
+
+
+def parse_problem(body: dict):
+    """Validate a plan body; raises InvalidProblem naming every broken field and rule."""
+    return validate(_ADAPTER, body)
 
 
 def plan(body: dict) -> dict:

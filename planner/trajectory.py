@@ -9,7 +9,7 @@ and Drake ``PiecewisePolynomial`` (``scale_time``).
 from __future__ import annotations
 
 from functools import lru_cache
-from math import comb, factorial
+from math import comb
 
 import numpy as np
 

@@ -9,14 +9,8 @@ import pytest
 import planner
 from planner.min_time import min_time
 
-SEED_001 = {"method": "cubic_spline", "times": [1, 2, 2.5, 4], "positions": [45, 90, -45, 45], "limits": {"velocity": 250, "acceleration": 1000}}
-SEED_003 = {
-    "method": "quintic",
-    "times": [0, 3],
-    "start": {"position": [45, -1]},
-    "goal": {"position": [-90, 1]},
-    "limits": {"velocity": [120, 1.8], "acceleration": [150, 2.0]},
-}
+from tests.seeds import SEED_001, SEED_003
+
 # acceleration binds at the shared knots t1, t2 (a tie the fixed point alone cannot break)
 SEED_000 = {"method": "four_three_four", "times": [0, 2, 4, 6], "positions": [0, 10, 80, 90], "limits": {"velocity": 40, "acceleration": 30}}
 SEED_004 = {

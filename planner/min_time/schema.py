@@ -11,11 +11,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, model_validator
 from pydantic_core import PydanticCustomError
 
-from ..errors import InvalidProblem
-from ..plan import validation_errors
+from ..plan import validate
 from ..schema import CubicSplineProblem, FourThreeFourProblem, Limits, PositiveNumber, QuinticProblem, StrictInt, ViaPointsProblem
 
 METHODS = ("uniform_scaling", "toppra", "ruckig", "optimized_durations")
@@ -133,9 +132,4 @@ _ADAPTER = TypeAdapter(MinTimeRequest)
 
 def parse_min_time(body: dict):
     """Validate a min-time body; raises InvalidProblem naming every broken field and rule."""
-    try:
-        return _ADAPTER.validate_python(body)
-    except ValidationError as error:
-        errors = validation_errors(error)
-        summary = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'body'}: {e['msg']}" for e in errors[:5])
-        raise InvalidProblem(summary, errors=errors) from None
+    return validate(_ADAPTER, body)

@@ -71,7 +71,6 @@ def run(request, trajectory: PiecewisePolynomial):
     gridpoints = request.toppra.gridpoints
     if "velocity" not in limits and "acceleration" not in limits:
         return {"status": "not_applicable", "gridpoints": gridpoints, "message": "toppra needs a velocity or acceleration limit (jerk is not a TOPP-RA constraint)"}, None
-    import toppra
     import toppra.algorithm as algorithm
     import toppra.constraint as constraint
 
