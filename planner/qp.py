@@ -390,5 +390,5 @@ def warm_up() -> None:
     if _warm:
         return
     _solve_small_qp("qpoases", np.eye(1), np.zeros(1), np.ones((1, 1)), np.array([-1.0]), np.array([1.0]))
-    _solve_small_qp("osqp", np.eye(1), np.zeros(1), np.ones((1, 1)), np.array([-1.0]), np.array([1.0]))
+    _solve_small_qp("osqp", np.eye(1), np.zeros(1), np.ones((1, 1)), np.array([1.0]), np.array([2.0]))  # active bound: OSQP polishes quietly
     _warm = True
