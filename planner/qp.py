@@ -371,7 +371,9 @@ def _solve_small_qp(backend: str, hessian, gradient, a, lower, upper) -> np.ndar
     problem = qpsolvers.Problem(
         sparse.csc_matrix(hessian), gradient, sparse.csc_matrix(np.vstack([a, -a])), np.concatenate([upper, -lower])
     )
-    with warnings.catch_warnings():  # osqp 1.x announces a future default of raise_error; we check `found`
+    # osqp 1.x announces a future default of raise_error (we check `found`) and prints "Polishing not
+    # needed" from C whatever `verbose` says
+    with warnings.catch_warnings(), _silenced_stdout():
         warnings.simplefilter("ignore", PendingDeprecationWarning)
         solution = qpsolvers.solve_problem(
             problem, solver="osqp", verbose=False, eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000, time_limit=CAPS.qp_max_wall_time_s
