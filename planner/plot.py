@@ -15,13 +15,14 @@ import math
 import numpy as np
 
 from . import analysis
+from .caps import CAPS
 from .errors import InvalidProblem
 from .families import SOLVERS
 from .trajectory import PiecewisePolynomial
 
 FORMATS = ("png", "svg")
-MAX_PLOT_KNOTS = 5_000
-"""Knots in one plotted problem (the figure, not the planner, is the limit)."""
+MAX_PLOT_KNOTS = CAPS.max_plot_knots
+"""Knots in one plotted problem (the figure, not the planner, is the limit); PLANNER_MAX_PLOT_KNOTS."""
 MARKED_KNOTS = 200
 """Knots are marked (dots, faint vertical lines) up to this many."""
 ANNOTATED_JOINTS = 8

@@ -73,13 +73,65 @@ def gram(degree: int, order: int) -> np.ndarray:
     return np.where((k[:, None] >= order) & (k[None, :] >= order), g, 0.0)
 
 
+class _Structure:
+    """The interval-independent part of a set of conditions: sparsity, base weights, and how each entry and
+    right-hand side scales with the interval lengths h. Cached per problem structure (family, segment
+    count, options), so a repeated structure skips rebuilding its rows."""
+
+    def __init__(self, blocks: list[dict], n_vars: int):
+        self.n_rows = sum(b["count"] for b in blocks)
+        rows, cols, base, entry, left, right, order = [], [], [], [], [], [], []
+        kind, row_segment, row_order = [], [], []
+        start = 0
+        for b in blocks:
+            count, width = b["cols"].shape
+            rows.append(np.repeat(np.arange(start, start + count), width))
+            cols.append(b["cols"].ravel())
+            base.append(b["base"].ravel())
+            entry.append(b["entry"].ravel())
+            left.append(np.repeat(b["left"], width))
+            right.append(np.repeat(b["right"], width))
+            order.append(np.full(count * width, b["order"]))
+            kind.append(np.full(count, b["kind"]))
+            row_segment.append(b["left"])
+            row_order.append(np.full(count, b["order"]))
+            start += count
+        base = np.concatenate(base)
+        keep = base != 0
+        self.rows, self.cols, self.base = np.concatenate(rows)[keep], np.concatenate(cols)[keep], base[keep]
+        self.entry, self.left, self.right = np.concatenate(entry)[keep], np.concatenate(left)[keep], np.concatenate(right)[keep]
+        self.order = np.concatenate(order)[keep]
+        self.scaled = self.order > 0  # entries whose value depends on h (order-0 rows are exact 0/1 weights)
+        kind = np.concatenate(kind)
+        self.value_rows = np.flatnonzero(kind == _VALUE)
+        self.parameter = kind == _PARAMETER
+        self.value_segment = np.concatenate(row_segment)[self.value_rows]
+        self.value_order = np.concatenate(row_order)[self.value_rows]
+        self.n_vars = n_vars
+
+    def matrix_entries(self, h: np.ndarray) -> np.ndarray:
+        """Entry values for intervals h: base * (min(h_left, h_right) / h_entry)^order (1 on condition rows)."""
+        values = self.base.copy()
+        s = self.scaled
+        values[s] *= (np.minimum(h[self.left[s]], h[self.right[s]]) / h[self.entry[s]]) ** self.order[s]
+        return values
+
+
+_VALUE, _PARAMETER, _ZERO = 0, 1, 2
+_STRUCTURES: dict = {}
+_STRUCTURE_CACHE_SIZE = 256
+_STRUCTURE_MAX_VARS = 4096  # larger problems are rarely repeated and their rows are cheap relative to the rest
+
+
 class CoefficientSpace:
     """Linear conditions on the coefficients of a piecewise polynomial with fixed breaks.
 
     breaks: (m+1,) times [s]; degrees: (m,) per-segment degree; dof: number of joints (rhs columns).
+    structure: a hashable key naming the sequence of conditions a family adds (e.g. its name, segment count
+    and options); with it, the rows are built once and reused for every problem of that structure.
     """
 
-    def __init__(self, breaks: np.ndarray, degrees, dof: int):
+    def __init__(self, breaks: np.ndarray, degrees, dof: int, structure=None):
         self.breaks = np.asarray(breaks, dtype=float)
         self.h = np.diff(self.breaks)
         m = self.h.size
@@ -89,10 +141,10 @@ class CoefficientSpace:
         self.n_vars = int((self.degrees + 1).sum())
         self.uniform = bool((self.degrees == self.width - 1).all())
         self.dof = dof
-        self._cols: list[np.ndarray] = []
-        self._vals: list[np.ndarray] = []
-        self._rhs: list[np.ndarray] = []
-        self._parameter: list[np.ndarray] = []  # per block: True rows take their value from z
+        self._key = structure
+        self._structure = _STRUCTURES.get(structure) if structure is not None else None
+        self._blocks: list[dict] = []
+        self._values: list[tuple[np.ndarray, int]] = []
 
     # ----- building conditions -----
     def _weights(self, segments: np.ndarray, tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
@@ -105,46 +157,49 @@ class CoefficientSpace:
         return self.offsets[segments][:, None] + _ARANGE[None, : self.width], w
 
     def condition(self, segments, tau: float, order: int, values=None) -> None:
-        """d^order q / dt^order at (segment, tau) equals values (k, dof) or (dof,); None: a free parameter."""
+        """d^order q / dt^order at (segment, tau) equals values (k, dof) or (dof,); None: a free parameter.
+
+        The row is multiplied by h^order, which keeps every entry O(1) in normalized time."""
         segments = np.atleast_1d(np.asarray(segments, dtype=int))
-        cols, w = self._weights(segments, tau, order)
-        scale = self.h[segments] ** order  # row times h^order keeps every entry O(1)
-        self._cols.append(cols)
-        self._vals.append(w)
-        if values is None:
-            self._rhs.append(np.zeros((segments.size, self.dof)))
-            self._parameter.append(np.ones(segments.size, dtype=bool))
-        else:
-            self._rhs.append(np.asarray(values, dtype=float) * scale[:, None] + np.zeros((segments.size, self.dof)))
-            self._parameter.append(np.zeros(segments.size, dtype=bool))
+        if values is not None:
+            self._values.append((np.asarray(values, dtype=float), segments.size))
+        if self._structure is None:
+            cols, w = self._weights(segments, tau, order)
+            entry = np.repeat(segments[:, None], self.width, axis=1)
+            kind = _PARAMETER if values is None else _VALUE
+            self._blocks.append({"cols": cols, "base": w, "entry": entry, "left": segments, "right": segments, "order": order, "kind": kind, "count": segments.size})
 
     def match(self, left, tau_left: float, right, tau_right: float, order: int) -> None:
-        """d^order q / dt^order equal at (left, tau_left) and (right, tau_right): continuity or wrap-around."""
+        """d^order q / dt^order equal at (left, tau_left) and (right, tau_right): continuity or wrap-around.
+
+        The row is multiplied by min(h_left, h_right)^order."""
+        if self._structure is not None:
+            return
         left = np.atleast_1d(np.asarray(left, dtype=int))
         right = np.atleast_1d(np.asarray(right, dtype=int))
         cl, wl = self._weights(left, tau_left, order)
         cr, wr = self._weights(right, tau_right, order)
-        scale = np.minimum(self.h[left], self.h[right]) ** order
-        wl = wl * (scale / self.h[left] ** order)[:, None]
-        wr = wr * (scale / self.h[right] ** order)[:, None]
-        self._cols.append(np.concatenate([cl, cr], axis=1))
-        self._vals.append(np.concatenate([wl, -wr], axis=1))
-        self._rhs.append(np.zeros((left.size, self.dof)))
-        self._parameter.append(np.zeros(left.size, dtype=bool))
+        entry = np.concatenate([np.repeat(left[:, None], self.width, axis=1), np.repeat(right[:, None], self.width, axis=1)], axis=1)
+        self._blocks.append(
+            {"cols": np.concatenate([cl, cr], axis=1), "base": np.concatenate([wl, -wr], axis=1), "entry": entry,
+             "left": left, "right": right, "order": order, "kind": _ZERO, "count": left.size}
+        )
 
     # ----- solving -----
     def _assemble(self):
-        rows, cols, vals = [], [], []
-        start = 0
-        for c, v in zip(self._cols, self._vals):
-            r = np.repeat(np.arange(start, start + c.shape[0]), c.shape[1])
-            rows.append(r)
-            cols.append(c.ravel())
-            vals.append(v.ravel())
-            start += c.shape[0]
-        rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
-        keep = vals != 0
-        return start, rows[keep], cols[keep], vals[keep], np.concatenate(self._rhs), np.concatenate(self._parameter)
+        structure = self._structure
+        if structure is None:
+            structure = _Structure(self._blocks, self.n_vars)
+            if self._key is not None and self.n_vars <= _STRUCTURE_MAX_VARS:
+                if len(_STRUCTURES) >= _STRUCTURE_CACHE_SIZE:
+                    _STRUCTURES.pop(next(iter(_STRUCTURES)))
+                _STRUCTURES[self._key] = structure
+        vals = structure.matrix_entries(self.h)
+        rhs = np.zeros((structure.n_rows, self.dof))
+        if self._values:
+            values = np.concatenate([np.broadcast_to(v, (count, self.dof)) for v, count in self._values])
+            rhs[structure.value_rows] = values * (self.h[structure.value_segment] ** structure.value_order)[:, None]
+        return structure.n_rows, structure.rows, structure.cols, vals, rhs, structure.parameter
 
     def basis(self) -> tuple[np.ndarray, np.ndarray, str]:
         """Null-space form of the conditions: X0 (n_vars, dof), N (n_vars, f) with x = X0 + N z; backend."""

@@ -158,3 +158,17 @@ def test_report_worst_errors(capsys):
         for name, error in sorted(worst.items()):
             print(f"\nworst relative error {name}: {error:.2e}", end="")
     assert max(v for k, v in worst.items() if "absolute" not in k) < 1e-9
+
+
+def test_cached_structure_serves_other_times():
+    """A repeated structure (same family, knot count, ends) reuses its rows: the numbers must follow the new times."""
+    from planner import qp
+
+    times_a, times_b = [0.0, 1.0, 1.5, 4.0, 4.2], [0.0, 0.01, 2.0, 2.5, 30.0]
+    positions = [0.0, 20.0, -5.0, 7.0, 1.0]
+    for times in (times_a, times_b):
+        result = planner.plan({"method": "cubic_spline", "times": times, "positions": positions, "basis": "local"})
+        t = np.linspace(times[0], times[-1], 301)
+        reference = CubicSpline(times, positions, bc_type=((1, 0.0), (1, 0.0)))
+        assert relative_error(evaluate_in_basis(result, t)[:, 0], reference(t)) < 1e-9
+    assert ("cubic_spline", 4, "clamped") in qp._STRUCTURES

@@ -15,7 +15,7 @@ def solve(problem: CubicSplineProblem):
     q, dof = problem.knot_positions, problem.dof
     m = q.shape[0] - 1
     segments = np.arange(m)
-    space = CoefficientSpace(problem.knot_times, 3, dof)
+    space = CoefficientSpace(problem.knot_times, 3, dof, structure=("cubic_spline", m, problem.boundary))
     space.condition(segments, 0, 0, q[:-1])
     space.condition(segments, 1, 0, q[1:])
     for order in (1, 2):

@@ -12,7 +12,7 @@ from ..schema import FourThreeFourProblem, broadcast
 
 def solve(problem: FourThreeFourProblem):
     q, dof = problem.knot_positions, problem.dof
-    space = CoefficientSpace(problem.knot_times, [4, 3, 4], dof)
+    space = CoefficientSpace(problem.knot_times, [4, 3, 4], dof, structure=("four_three_four",))
     space.condition(0, 0, 0, q[0])
     space.condition(0, 0, 1, broadcast("start_velocity", problem.start_velocity, dof))
     space.condition(0, 0, 2, broadcast("start_acceleration", problem.start_acceleration, dof))

@@ -7,7 +7,7 @@ from ..schema import QuinticProblem, broadcast
 
 def solve(problem: QuinticProblem):
     dof = problem.dof
-    space = CoefficientSpace(problem.knot_times, 5, dof)
+    space = CoefficientSpace(problem.knot_times, 5, dof, structure=("quintic",))
     for tau, name in ((0, "start"), (1, "goal")):
         state = getattr(problem, name)
         space.condition(0, tau, 0, problem.knot_positions[tau])

@@ -23,12 +23,13 @@ def solve(problem: ViaPointsProblem):
     q, dof, degree = problem.knot_positions, problem.dof, problem.degree
     m = q.shape[0] - 1
     segments = np.arange(m)
-    space = CoefficientSpace(problem.knot_times, degree, dof)
+    state = problem.boundary_state()
+    free = tuple(state[f] is None for f in BOUNDARY)
+    space = CoefficientSpace(problem.knot_times, degree, dof, structure=("via_points", m, degree, free))
     space.condition(segments, 0, 0, q[:-1])
     space.condition(segments, 1, 0, q[1:])
     for order in range(1, degree):
         space.match(segments[:-1], 1, segments[1:], 0, order)
-    state = problem.boundary_state()
     missing = (degree + 1) * m - (2 * m + (degree - 1) * (m - 1) + sum(v is not None for v in state.values()))
     for field, (end, tau, order) in BOUNDARY.items():
         segment = 0 if end == "first" else m - 1

@@ -14,6 +14,7 @@ from typing import Annotated, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, model_validator
 from pydantic_core import PydanticCustomError
 
+from ..caps import CAPS
 from ..plan import validate
 from ..schema import CubicSplineProblem, FourThreeFourProblem, Limits, PositiveNumber, QuinticProblem, StrictInt, ViaPointsProblem
 
@@ -22,10 +23,10 @@ MethodName = Literal["uniform_scaling", "toppra", "ruckig", "optimized_durations
 
 DEFAULT_GRIDPOINTS = 1000
 """Seed 001: 100 / 500 / 1000 intervals give 3.7 / 0.8 / 0.4 % above the exact optimum, at ~17 us each."""
-MAX_GRIDPOINTS = 20_000
-MAX_INCLUDED_SAMPLES = 10_000
+MAX_GRIDPOINTS = CAPS.max_toppra_gridpoints
+MAX_INCLUDED_SAMPLES = CAPS.max_min_time_included_samples
 """Sample instants per method when include_samples is set (4 methods x 4 quantities x dof values each)."""
-MAX_WALL_TIME_S = 30.0
+MAX_WALL_TIME_S = CAPS.max_optimized_durations_wall_time_s
 
 
 class ToppraOptions(BaseModel):
