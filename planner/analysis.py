@@ -3,8 +3,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import SolverFailure
 from .qp import LIMIT_TOLERANCE, QUANTITY_ORDER
 from .trajectory import PiecewisePolynomial
+
+OVERFLOW_MESSAGE = "the result overflows floating point (non-finite numbers); rescale the units of times or positions"
+
+
+def require_finite(trajectory: PiecewisePolynomial) -> None:
+    """Raise SolverFailure when a planned motion's derivatives overflow floating point (extreme units,
+    e.g. positions of 1e9 over 1e-200 s), before min-time or a plot works on NaN and infinities."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = bool(np.isfinite(trajectory.derivative_stack()).all())
+    if not finite:
+        raise SolverFailure(OVERFLOW_MESSAGE)
 
 
 def peaks(trajectory: PiecewisePolynomial) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -39,15 +51,18 @@ def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tu
 
 def boundary_notes(trajectory: PiecewisePolynomial) -> list[str]:
     """Scaling divides boundary velocity by k and acceleration by k^2: say so where they are non-zero."""
-    notes = []
     stack = trajectory.derivative_stack()
-    start, end_ = stack[:3, 0, :, 0], stack[:3, -1].sum(axis=2)  # (3, dof): position, velocity, acceleration
-    scale = max(1.0, float(np.max(np.abs(start[0]))), float(np.max(np.abs(end_[0]))))
+    ends = np.stack([stack[:3, 0, :, 0], stack[:3, -1].sum(axis=2)])  # (start/end, position/velocity/acceleration, dof)
+    scale = max(1.0, float(np.abs(ends[:, 0]).max()))
+    moving = np.abs(ends[:, 1:]) > 1e-9 * scale
+    if not moving.any():
+        return []
+    notes = []
     for order, name in ((1, "velocity"), (2, "acceleration")):
-        for end, row in (("start", start[order]), ("end", end_[order])):
-            joints = np.flatnonzero(np.abs(row) > 1e-9 * scale)
+        for index, end in enumerate(("start", "end")):
+            joints = np.flatnonzero(moving[index, order - 1])
             if joints.size:
                 power = "k" if order == 1 else "k^2"
-                listed = ", ".join(f"joint {j}: {row[j]:.6g}" for j in joints.tolist())
+                listed = ", ".join(f"joint {j}: {ends[index, order, j]:.6g}" for j in joints.tolist())
                 notes.append(f"{end} {name} is non-zero ({listed}); uniform scaling divides it by {power}")
     return notes

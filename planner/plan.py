@@ -193,9 +193,14 @@ def ros_points(samples: dict, start: float, joint_names: list[str]) -> dict:
 def check_finite(response: dict) -> None:
     """Raise SolverFailure if any number in the response is NaN or infinite (overflow in the user's units)."""
     arrays = [response["breaks"], *response["knots"].values(), *response["samples"].values()]
-    ok = all(np.isfinite(a).all() for a in arrays) and response.pop("_coefficients_finite")
-    ok = ok and all(math.isfinite(p["value"]) and math.isfinite(p["time"]) for v in response["peaks"].values() for p in v)
-    if not ok:
+    total = sum(float(a.sum()) for a in arrays) + sum(p["value"] + p["time"] for v in response["peaks"].values() for p in v)
+    if math.isfinite(total) and response.pop("_coefficients_finite"):
+        return  # a finite sum means every term is finite; an infinite one is checked term by term below
+    response.pop("_coefficients_finite", None)
+    ok = all(np.isfinite(a).all() for a in arrays) and all(
+        math.isfinite(p["value"]) and math.isfinite(p["time"]) for v in response["peaks"].values() for p in v
+    )
+    if not ok or not np.isfinite(np.concatenate([s["coefficients"].ravel() for s in response["segments"]])).all():
         raise SolverFailure("the result overflows floating point (non-finite numbers); rescale the units of times or positions")
 
 

@@ -104,6 +104,7 @@ def plan_figure(body: dict, fmt: str = "png", jerk: bool = False, title: str | N
     problem = parse_problem(body)
     _check_size(problem)
     trajectory, _ = SOLVERS[problem.method](problem)
+    analysis.require_finite(trajectory)
     return _render(draw_plan(problem, trajectory, jerk=jerk, title=title), fmt)
 
 

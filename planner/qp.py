@@ -197,7 +197,11 @@ class CoefficientSpace:
         vals = structure.matrix_entries(self.h)
         rhs = np.zeros((structure.n_rows, self.dof))
         if self._values:
-            values = np.concatenate([np.broadcast_to(v, (count, self.dof)) for v, count in self._values])
+            values = np.empty((structure.value_rows.size, self.dof))
+            at = 0
+            for v, count in self._values:  # each block: (count, dof) or (dof,), broadcast by assignment
+                values[at : at + count] = v
+                at += count
             rhs[structure.value_rows] = values * (self.h[structure.value_segment] ** structure.value_order)[:, None]
         return structure.n_rows, structure.rows, structure.cols, vals, rhs, structure.parameter
 

@@ -212,9 +212,12 @@ def unit_interval_roots(polys: np.ndarray) -> np.ndarray:
     """
     rows, n = polys.shape
     out = np.full((rows, max(n - 1, 1)), np.nan)
-    if n >= 2 and rows:
+    top = n - 1
+    while top > 0 and not polys[:, top].any():  # padding: start at the highest degree present
+        top -= 1
+    if top >= 1 and rows:
         scale = np.abs(polys).max(axis=1)
-        _roots_of_degree(polys, scale, np.arange(rows), n - 1, out)
+        _roots_of_degree(polys, scale, np.arange(rows), top, out)
         inside = (out >= -1e-12) & (out <= 1 + 1e-12)
         out = np.where(inside, np.clip(out, 0.0, 1.0), np.nan)
     return out

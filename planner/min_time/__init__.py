@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from .. import analysis
 from ..errors import PlannerError
 from ..families import SOLVERS
 from ..plan import sample_times
@@ -79,6 +80,7 @@ def _finite(value) -> bool:
 def solve_min_time(request) -> dict:
     """Compare the requested methods on a validated request; the response holds numpy arrays."""
     trajectory, _ = SOLVERS[request.method](request)
+    analysis.require_finite(trajectory)
     base_entry, scaled, base_time = _guarded(uniform.run, request, trajectory)
     runners = {
         "uniform_scaling": lambda: (base_entry, scaled, base_time),

@@ -45,8 +45,10 @@ def run(request, trajectory: PiecewisePolynomial) -> tuple[dict, PiecewisePolyno
     """Entry {status, duration, factor, binding, max_limit_ratio} and the scaled trajectory (or None)."""
     limits = request.limit_arrays
     factor, binding = analysis.scaling_factor(analysis.peaks(trajectory), limits)
-    if binding is None or not np.isfinite(factor) or factor <= 0:
+    if binding is None or factor <= 0:
         return {"status": "not_applicable", "message": "the planned motion is stationary: there is no minimum time to scale to"}, None
+    if not np.isfinite(factor):
+        return {"status": "failed", "message": "the uniform time-scaling factor overflows floating point; check the limits' units"}, None
     scaled = trajectory.scale_time(factor)
     if not np.all(np.isfinite(scaled.breaks)):
         return {"status": "failed", "message": f"time scaling by {factor:g} overflows the times; check the limits' units"}, None
