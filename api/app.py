@@ -8,6 +8,7 @@ from __future__ import annotations
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi_offline import FastAPIOffline
 from starlette.concurrency import run_in_threadpool
 
@@ -15,6 +16,7 @@ import planner
 from api.errors import install_error_handlers
 from api.routes import ROUTERS
 from api.settings import SETTINGS, Settings
+from api.workers import SolverPool
 
 DESCRIPTION = """\
 Joint-space trajectory planning, contract v1: the same JSON as the Python call `planner.plan(body)`.
@@ -22,8 +24,22 @@ Joint-space trajectory planning, contract v1: the same JSON as the Python call `
 Families (`method`): `four_three_four`, `cubic_spline`, `quintic`, `via_points`. Units are the caller's,
 used consistently (the worked examples use degrees and seconds). A joint-valued field is a number for one
 joint or a list of one value per joint. Errors: 422 with a `detail` list naming the field and the rule,
-413 for a body over the cap, 503 when a solver runs out of time.
+413 for a body over the cap, 503 when a solver runs out of time or the request runs past its deadline.
+
+Min-time, plots, `enforce_limits` QPs and large plans run in solver worker processes under a hard
+per-request deadline: past it the worker is killed and the answer is 503 with the reason.
 """
+
+
+def limits_table(settings: Settings) -> str:
+    """The caps in force as a Markdown table (shown in the OpenAPI description; also ``GET /v1/limits``)."""
+    rows = [f"| `{row['env']}` | {row['value']} | {row['description']} |" for row in settings.limits()]
+    return "\n".join(["Limits in force (each set by its environment variable; `GET /v1/limits` lists them as JSON):", "",
+                      "| variable | value | meaning |", "|---|---|---|", *rows])
+
+
+def new_pool(settings: Settings) -> SolverPool:
+    return SolverPool(settings.solver_workers, settings.request_deadline_s, settings.solver_worker_max_tasks)
 
 
 def create_app(settings: Settings = SETTINGS) -> FastAPI:
@@ -32,20 +48,31 @@ def create_app(settings: Settings = SETTINGS) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         app.state.ready = False
+        pool = app.state.solver_pool
         if settings.warm_up:
             await run_in_threadpool(planner.warm_up)
+            await run_in_threadpool(pool.start)
         app.state.ready = True
-        yield
+        try:
+            yield
+        finally:
+            app.state.ready = False
+            app.state.solver_pool = new_pool(settings)  # a later lifespan (another TestClient) starts afresh
+            await run_in_threadpool(pool.close)
 
     app = FastAPIOffline(
         title=settings.title,
         version="1",
-        description=DESCRIPTION,
+        description=DESCRIPTION + "\n" + limits_table(settings),
         lifespan=lifespan,
         max_body_size=settings.max_body_bytes,
+        debug=False,
     )
     app.state.settings = settings
     app.state.ready = False
+    app.state.solver_pool = new_pool(settings)  # starts its workers on first use if no lifespan runs
+    if settings.cors_origin_list:
+        app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origin_list, allow_methods=["GET", "POST"], allow_headers=["content-type"])
     for router in ROUTERS:
         app.include_router(router)
     install_error_handlers(app)

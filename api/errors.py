@@ -6,7 +6,7 @@
 | ``planner.InvalidProblem``, ``InfeasibleProblem``, ``SolverFailure`` | 422 |
 | ``planner.SolverTimeout`` | 503 (Retry-After) |
 | body over ``max_body_bytes`` | 413 (FastAPI's own ``max_body_size``) |
-| a body that is not UTF-8 (FastAPI: 400) | 422, like broken JSON |
+| a body that is not UTF-8, or nested too deeply to parse (FastAPI: 400) | 422, like broken JSON |
 | anything else | 500, logged, no traceback in the body |
 
 Every error body is ``{"detail": [{"loc", "msg", "type", ...}]}``, FastAPI's shape. FastAPI's default
@@ -116,7 +116,11 @@ async def planner_error_handler(request: Request, error: PlannerError) -> JSONRe
 async def http_error_handler(request: Request, error: StarletteHTTPException) -> Response:
     """FastAPI answers 400 for a body it cannot decode (not UTF-8): a broken body is a 422 here, like broken JSON."""
     if error.status_code == 400 and error.detail == "There was an error parsing the body":
-        detail = [{"loc": ["body"], "msg": "the body is not valid JSON (UTF-8 text expected)", "type": "json_invalid"}]
+        if isinstance(error.__cause__, RecursionError):
+            message = "the body nests arrays or objects too deeply to parse (a valid body nests a few levels only)"
+        else:
+            message = "the body is not valid JSON (UTF-8 text expected)"
+        detail = [{"loc": ["body"], "msg": message, "type": "json_invalid"}]
         return JSONResponse(status_code=422, content={"detail": detail})
     return await http_exception_handler(request, error)
 

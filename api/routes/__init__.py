@@ -3,10 +3,11 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from api.routes import health, min_time, page, plan, plot, problems
+from api.routes import health, limits, min_time, page, plan, plot, problems
 
 ROUTERS: list[APIRouter] = [
     health.router,
+    limits.router,
     plan.router,
     min_time.router,
     plot.router,

@@ -3,12 +3,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body
+from fastapi import APIRouter, Body, Request
 from pydantic import BaseModel, Field
 
 from api.responses import NumpyJSONResponse
 from api.schemas import SEED_QUINTIC, SEED_SPLINE, Binding, ErrorResponse, MessageResponse
-from planner.min_time import solve_min_time
 from planner.min_time.schema import MinTimeRequest
 
 router = APIRouter(prefix="/v1", tags=["min-time"])
@@ -75,13 +74,14 @@ MinTimeBody = Annotated[MinTimeRequest, Body(openapi_examples=MIN_TIME_EXAMPLES)
         200: {"model": MinTimeResponse, "description": "One entry per method; a failing method never fails the request."},
         413: {"model": MessageResponse, "description": "Request body over the size cap."},
         422: {"model": ErrorResponse, "description": "A field breaks a rule (limits are required)."},
+        503: {"model": ErrorResponse, "description": "The request ran past its deadline (the solver worker was stopped)."},
     },
 )
-def min_time(request: MinTimeBody) -> NumpyJSONResponse:
+def min_time(body: MinTimeBody, request: Request) -> NumpyJSONResponse:
     """A plan body (any family) with `limits`; optional `methods`, per-method options and `include_samples`.
 
     `uniform_scaling` is the exact minimal uniform factor; `toppra` retimes the same path time-optimally;
     `ruckig` is jerk-limited time-optimal (state to state, or per segment through the knots); `optimized_durations`
     re-plans the same family with the segment durations minimized under the limits.
     """
-    return NumpyJSONResponse(solve_min_time(request))
+    return NumpyJSONResponse(request.app.state.solver_pool.run("min_time", body))

@@ -3,11 +3,14 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Body
+import numpy as np
+from fastapi import APIRouter, Body, Request
 
 import planner
 from api.responses import NumpyJSONResponse
 from api.schemas import PLAN_EXAMPLES, SEED_FOUR_THREE_FOUR, ErrorResponse, MessageResponse, PlanResponse
+from api.settings import Settings
+from planner.plan import DEFAULT_SAMPLES
 from planner.schema import PlanProblem
 
 router = APIRouter(prefix="/v1", tags=["plan"])
@@ -17,6 +20,21 @@ EXAMPLE_RESPONSE = planner.plan({**SEED_FOUR_THREE_FOUR, "samples": 3})
 
 PlanBody = Annotated[PlanProblem, Body(openapi_examples=PLAN_EXAMPLES)]
 """The library's request model (a union discriminated on ``method``), with the seed problems as examples."""
+
+
+def runs_in_worker(problem, settings: Settings) -> bool:
+    """True for the plans that could run long: enforce_limits QPs, and sizes above the in-process thresholds."""
+    if getattr(problem, "enforce_limits", False):
+        return True
+    knots, dof = problem.knot_positions.shape
+    if knots * dof > settings.inprocess_max_knots_x_joints:
+        return True
+    if problem.sample_period is None:
+        samples = problem.samples or DEFAULT_SAMPLES
+    else:
+        with np.errstate(over="ignore"):  # inf for a denormal period: the worker refuses it with the caps' message
+            samples = (problem.knot_times[-1] - problem.knot_times[0]) / problem.sample_period + 2
+    return samples * dof > settings.inprocess_max_sample_values
 
 
 @router.post(
@@ -32,14 +50,16 @@ PlanBody = Annotated[PlanProblem, Body(openapi_examples=PLAN_EXAMPLES)]
         },
         413: {"model": MessageResponse, "description": "Request body over the size cap."},
         422: {"model": ErrorResponse, "description": "A field breaks a rule, the problem is infeasible, or the solver failed."},
-        503: {"model": ErrorResponse, "description": "The solver ran out of its time budget."},
+        503: {"model": ErrorResponse, "description": "The solver ran out of its time budget, or the request ran past its deadline."},
     },
 )
-def plan(problem: PlanBody) -> NumpyJSONResponse:
+def plan(problem: PlanBody, request: Request) -> NumpyJSONResponse:
     """Solve one problem of a family (`method`): 4-3-4, cubic spline, quintic or via points.
 
     Units are yours, used consistently. Coefficients are ascending in the chosen `basis`; peaks are exact
     (from derivative roots), signed, with their instants. With `limits`, the answer checks them and reports
     the minimal uniform time scaling (or applies it with `time_scaling: "apply"`).
     """
+    if runs_in_worker(problem, request.app.state.settings):
+        return NumpyJSONResponse(request.app.state.solver_pool.run("plan", problem))
     return NumpyJSONResponse(planner.solve_problem(problem))

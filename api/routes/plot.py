@@ -3,10 +3,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Query
+from fastapi import APIRouter, Body, Query, Request
 from fastapi.responses import Response
 
 from api.schemas import PLAN_EXAMPLES, SEED_QUINTIC, SEED_SPLINE, ErrorResponse
+from planner.min_time.schema import parse_min_time
+from planner.plan import parse_problem
 
 router = APIRouter(prefix="/v1", tags=["plot"])
 
@@ -36,9 +38,11 @@ PlotBody = Annotated[
     responses={
         200: {"content": {"image/png": {}, "image/svg+xml": {}}, "description": "The figure."},
         422: {"model": ErrorResponse, "description": "The body breaks a rule of its endpoint, or an option is unknown."},
+        503: {"model": ErrorResponse, "description": "The request ran past its deadline (the plotting worker was stopped)."},
     },
 )
 def plot(
+    request: Request,
     body: PlotBody,
     format: Annotated[Literal["png", "svg"], Query(description="Image format.")] = "png",
     kind: Annotated[Literal["plan", "min-time"], Query(description="plan: position/velocity/acceleration; min-time: the methods' profiles.")] = "plan",
@@ -47,10 +51,7 @@ def plot(
     """Position, velocity and acceleration (jerk on request) per joint, knots marked, limits dashed, exact peaks labelled;
     with `time_scaling` the planned and the uniformly scaled motion overlaid. `kind=min-time` overlays the velocity
     (and, up to 3 joints, acceleration) profiles of the min-time methods."""
-    from planner import plot as plotting  # matplotlib loads on the first plot, never for a plan
-
-    if kind == "min-time":
-        data = plotting.min_time_figure(body, format)
-    else:
-        data = plotting.plan_figure(body, format, jerk=jerk)
+    # validated here first: a bad body gets its 422 without the process hop (and is never pickled)
+    parse_min_time(body) if kind == "min-time" else parse_problem(body)
+    data = request.app.state.solver_pool.run("plot", kind, body, format, jerk)  # matplotlib loads in the worker only
     return Response(content=data, media_type=MEDIA_TYPES[format])

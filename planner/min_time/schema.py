@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, model_validator
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, Strict, TypeAdapter, model_validator
 from pydantic_core import PydanticCustomError
 
 from ..caps import CAPS
@@ -57,7 +57,9 @@ class OptimizedDurationsOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     max_iterations: StrictInt = Field(200, ge=1, le=2000, description="Re-planning rounds at most.")
-    max_wall_time_s: PositiveNumber = Field(5.0, le=MAX_WALL_TIME_S, description="Wall-time budget in s (the best feasible breaks so far are returned).")
+    max_wall_time_s: Annotated[float, Strict(), AllowInfNan(False), Field(gt=0, le=MAX_WALL_TIME_S)] = Field(
+        5.0, description="Wall-time budget in s (the best feasible breaks so far are returned)."
+    )
 
 
 class _MinTimeFields(BaseModel):

@@ -28,8 +28,9 @@ def free_loopback_port() -> int:
 
 
 @contextlib.contextmanager
-def running_server(*extra_args: str, env: dict | None = None):
-    """Start ``planner serve`` on 127.0.0.1, wait for /healthz 200, yield its base URL, always stop it."""
+def running_server(*extra_args: str, env: dict | None = None, pid_out: list | None = None):
+    """Start ``planner serve`` on 127.0.0.1, wait for /healthz 200, yield its base URL, always stop it.
+    ``pid_out``, a list, receives the server's pid."""
     port = free_loopback_port()
     log = tempfile.TemporaryFile()
     command = [sys.executable, "-m", "planner.cli", "serve", "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning", *extra_args]
@@ -37,6 +38,8 @@ def running_server(*extra_args: str, env: dict | None = None):
         command, cwd=REPOSITORY, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})}, start_new_session=True
     )
     base_url = f"http://127.0.0.1:{port}"
+    if pid_out is not None:
+        pid_out.append(process.pid)
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
         while True:

@@ -1,0 +1,20 @@
+"""GET /v1/limits: every cap and budget in force (the service's settings and the planner's caps)."""
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+from pydantic import BaseModel, Field
+
+router = APIRouter(prefix="/v1", tags=["service"])
+
+
+class Limit(BaseModel):
+    name: str = Field(description="Setting name, e.g. 'max_knots'.")
+    env: str = Field(description="Environment variable that sets it, e.g. 'PLANNER_MAX_KNOTS'.")
+    value: float = Field(description="The value in force (a count, bytes or seconds).")
+    description: str
+
+
+@router.get("/limits", response_model=list[Limit], summary="The caps that bound every request")
+def limits(request: Request) -> list[dict]:
+    """Body size, knots, joints, samples, solver budgets and the hard per-request deadline, with their environment variables."""
+    return request.app.state.settings.limits()

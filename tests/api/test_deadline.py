@@ -1,0 +1,145 @@
+"""The hard per-request deadline: solver worker processes killed past it, 503 with the reason, then served again."""
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+import planner
+from api.app import create_app
+from api.routes.plan import runs_in_worker
+from api.settings import Settings
+from api.workers import RequestDeadlineExceeded, SolverPool, WorkerUnavailable
+from tests.seeds import SEED_001, SEED_003
+
+DEADLINE_S = 1.0
+LONG_MIN_TIME = {
+    "method": "cubic_spline",
+    "times": list(range(300)),
+    "positions": [(-1) ** k * 10.0 for k in range(300)],
+    "limits": {"velocity": 5, "acceleration": 20},
+    "methods": ["toppra", "optimized_durations"],
+    "toppra": {"gridpoints": 20_000},
+    "optimized_durations": {"max_wall_time_s": 30, "max_iterations": 2000},
+}
+"""Many seconds of TOPP-RA at 20,000 gridpoints plus 30 s of duration optimization: far past DEADLINE_S."""
+
+
+def process_gone(pid: int) -> bool:
+    """True when the pid is neither running nor a zombie."""
+    try:
+        with open(f"/proc/{pid}/status") as status:
+            return "\nState:\tZ" in status.read()  # a zombie would show Z; reaped ones have no /proc entry
+    except FileNotFoundError:
+        return True
+
+
+@pytest.fixture(scope="module")
+def short_deadline_client():
+    settings = Settings(request_deadline_s=DEADLINE_S, solver_workers=1)
+    with TestClient(create_app(settings), raise_server_exceptions=False) as test_client:
+        yield test_client
+
+
+def test_a_request_past_the_deadline_gets_503_and_the_next_one_is_served(short_deadline_client):
+    pool = short_deadline_client.app.state.solver_pool
+    (before,) = pool.pids()
+    started = time.monotonic()
+    response = short_deadline_client.post("/v1/min-time", json=LONG_MIN_TIME)
+    elapsed = time.monotonic() - started
+    assert response.status_code == 503
+    assert response.headers["retry-after"] == "1"
+    (error,) = response.json()["detail"]
+    assert error["type"] == "request_deadline"
+    assert error["msg"].startswith(f"the computation ran past the request deadline of {DEADLINE_S:g} s (PLANNER_REQUEST_DEADLINE_S)")
+    assert DEADLINE_S <= elapsed < DEADLINE_S + 2
+    assert pool.killed == 1
+    assert process_gone(before)
+
+    answer = short_deadline_client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling", "toppra"]})
+    assert answer.status_code == 200
+    methods = answer.json()["methods"]
+    assert methods["uniform_scaling"]["duration"] == pytest.approx(2.4028, abs=1e-4)
+    assert 2.0139 - 1e-3 <= methods["toppra"]["duration"] <= 2.0139 * 1.01
+    (after,) = pool.pids()
+    assert after != before
+
+
+def test_a_worker_that_dies_is_replaced(short_deadline_client):
+    pool = short_deadline_client.app.state.solver_pool
+    (victim,) = pool.pids()
+    os.kill(victim, 9)
+    time.sleep(0.2)
+    answer = short_deadline_client.post("/v1/plot?format=svg", json=SEED_001)
+    assert answer.status_code == 200 and answer.content.startswith(b"<?xml")
+    assert pool.pids() != [victim] and process_gone(victim)
+
+
+def test_large_plans_and_limit_qps_run_in_the_worker_with_the_same_numbers(client):
+    large = {"method": "cubic_spline", "times": list(range(6_000)), "positions": [k % 7 for k in range(6_000)], "samples": 11}
+    qp = {"method": "via_points", "times": [0, 1, 2, 3], "positions": [0, 5, 2, 8], "limits": {"velocity": 12}, "enforce_limits": True}
+    for body in (large, qp):
+        assert runs_in_worker(planner.parse_problem(body), client.app.state.settings)
+        served = client.post("/v1/plan", json=body).json()
+        local = planner.plan(body)
+        assert served["segments"][-1]["coefficients"][0] == pytest.approx(local["segments"][-1]["coefficients"][0], abs=1e-9)
+        assert served["peaks"] == local["peaks"]
+
+
+def test_pool_answers_busy_when_no_worker_frees_up_in_time():
+    pool = SolverPool(1, deadline_s=0.5)
+    try:
+        pool.start()
+        outcome = []
+
+        def occupy() -> None:
+            try:
+                pool.run("sleep", 5.0)
+            except RequestDeadlineExceeded as error:
+                outcome.append(error.kind)
+
+        occupied = threading.Thread(target=occupy)
+        occupied.start()
+        time.sleep(0.1)
+        with pytest.raises(WorkerUnavailable, match="all 1 solver workers stayed busy for the whole request deadline of 0.5 s"):
+            pool.run("sleep", 0.0)
+        occupied.join()
+        assert outcome == ["request_deadline"]
+        assert pool.run("sleep", 0.01, deadline_s=5) == 0.01
+    finally:
+        pool.close()
+    assert pool.pids() == []
+
+
+def test_pool_retires_a_worker_after_max_tasks():
+    pool = SolverPool(1, deadline_s=5, max_tasks=2)
+    try:
+        pool.start()
+        (first,) = pool.pids()
+        assert [pool.run("sleep", 0.0) for _ in range(3)] == [0.0, 0.0, 0.0]
+        assert pool.pids() != [first]
+    finally:
+        pool.close()
+
+
+def test_limits_are_listed_with_their_variables(client):
+    limits = {row["name"]: row for row in client.get("/v1/limits").json()}
+    assert limits["request_deadline_s"] == {
+        "name": "request_deadline_s",
+        "env": "PLANNER_REQUEST_DEADLINE_S",
+        "value": 20.0,
+        "description": limits["request_deadline_s"]["description"],
+    }
+    assert limits["max_knots"]["value"] == 100_000 and limits["max_toppra_gridpoints"]["value"] == 20_000
+    assert limits["max_body_bytes"]["value"] == 32 * 1024 * 1024
+    description = client.get("/openapi.json").json()["info"]["description"]
+    assert "| `PLANNER_MAX_SAMPLE_VALUES` | 2000000 |" in description
+    assert "| `PLANNER_REQUEST_DEADLINE_S` | 20.0 |" in description
+
+
+def test_deadline_settings_from_the_environment():
+    settings = Settings.from_environment({"PLANNER_REQUEST_DEADLINE_S": "2.5", "PLANNER_SOLVER_WORKERS": "3", "PLANNER_CORS_ORIGINS": "http://a.example"})
+    assert (settings.request_deadline_s, settings.solver_workers, settings.cors_origin_list) == (2.5, 3, ["http://a.example"])
