@@ -9,16 +9,11 @@ Bars (issue 3): seed 001 spline with limits <= 4x /healthz; 7 joints x 10,000 sa
 from __future__ import annotations
 
 import argparse
-import contextlib
 import http.client
 import json
 import os
-import signal
-import socket
 import statistics
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -27,6 +22,7 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPOSITORY))
 
 from api.schemas import SEED_SPLINE  # noqa: E402
+from tests.live_server import running_server  # noqa: E402
 
 SEVEN_JOINTS_10K = {
     "method": "cubic_spline",
@@ -35,47 +31,6 @@ SEVEN_JOINTS_10K = {
     "samples": 10_000,
 }
 CONCURRENT_CLIENTS = 8
-START_TIMEOUT_S = 60
-
-
-def free_loopback_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@contextlib.contextmanager
-def running_server(workers: int):
-    """``planner serve`` as a subprocess (its own process group), healthy on return, always stopped."""
-    port = free_loopback_port()
-    log = tempfile.TemporaryFile()
-    command = [sys.executable, "-m", "planner.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
-               "--workers", str(workers), "--log-level", "warning"]
-    process = subprocess.Popen(command, cwd=REPOSITORY, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while True:
-            if process.poll() is not None:
-                log.seek(0)
-                raise RuntimeError(f"server exited with {process.returncode}: {log.read().decode(errors='replace')}")
-            with contextlib.suppress(OSError):
-                if request(http.client.HTTPConnection("127.0.0.1", port, timeout=1), "GET", "/healthz")[0] == 200:
-                    break
-            if time.monotonic() > deadline:
-                raise RuntimeError("server did not become healthy")
-            time.sleep(0.1)
-        yield port
-    finally:
-        if process.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(process.pid, signal.SIGTERM)
-            try:
-                process.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(process.pid, signal.SIGKILL)
-                process.wait(timeout=5)
-        log.close()
 
 
 def request(connection: http.client.HTTPConnection, method: str, path: str, body: bytes | None = None) -> tuple[int, bytes]:
@@ -151,11 +106,13 @@ def main() -> int:
     large = json.dumps(SEVEN_JOINTS_10K).encode()
 
     rows = []
-    with running_server(workers=1) as port:
+    with running_server(workers=1) as live:
+        port = live.port
         health, plan = paired_p50_ms(port, spline, small_count, 20)
         health_big, big = paired_p50_ms(port, large, large_count, 30)
         rps_one = throughput(port, spline, load_s)
-    with running_server(workers=2) as port:
+    with running_server(workers=2) as live:
+        port = live.port
         rps_two = throughput(port, spline, load_s)
 
     rows.append(("GET /healthz p50 (floor, alternated with seed 001)", f"{health:.3f} ms", "1.0x", ""))

@@ -12,15 +12,11 @@ Exit code 1 if any error was counted.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import random
-import signal
 import statistics
-import subprocess
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
@@ -31,11 +27,10 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPOSITORY))
 
 import problems  # noqa: E402
-from bench.bench_http import free_loopback_port  # noqa: E402
+from tests.live_server import running_server  # noqa: E402
 from tests.api.test_memory import tree_rss_bytes  # noqa: E402
 
 BAD_FRACTION = 0.05
-START_TIMEOUT_S = 90
 BAD_BODIES = [
     ("/v1/plan", b'{"method": "cubic_spline", "times": [0, 1'),
     ("/v1/plan", b'{"method": "cubic_spline", "times": [0, NaN, 2], "positions": [0, 1, 0]}'),
@@ -50,40 +45,6 @@ BAD_BODIES = [
 def valid_requests() -> list[tuple[str, bytes]]:
     """Every worked problem of the library as (endpoint, body)."""
     return [(p["endpoint"], json.dumps(p["body"]).encode()) for p in problems.all_problems().values()]
-
-
-@contextlib.contextmanager
-def running_server(workers: int):
-    """``planner serve --workers N`` in its own process group; yields (port, pid) once healthy; always stopped."""
-    port = free_loopback_port()
-    log = tempfile.TemporaryFile()
-    command = [sys.executable, "-m", "planner.cli", "serve", "--host", "127.0.0.1", "--port", str(port), "--workers", str(workers), "--log-level", "warning"]
-    process = subprocess.Popen(command, cwd=REPOSITORY, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while True:
-            if process.poll() is not None:
-                log.seek(0)
-                raise RuntimeError(f"server exited with {process.returncode}: {log.read().decode(errors='replace')}")
-            with contextlib.suppress(httpx.HTTPError):
-                if httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=1).status_code == 200:
-                    break
-            if time.monotonic() > deadline:
-                raise RuntimeError("server did not become healthy")
-            time.sleep(0.2)
-        time.sleep(1.0 * workers)  # every uvicorn worker warm, not only the first to answer
-        yield port, process.pid
-    finally:
-        if process.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(process.pid, signal.SIGTERM)
-            try:
-                process.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(process.pid, signal.SIGKILL)
-                process.wait(timeout=5)
-        log.close()
 
 
 def run_load(port: int, clients: int, duration_s: float, max_requests: int, seed: int = 6) -> dict:
@@ -145,7 +106,8 @@ def main() -> int:
 
     rows = []
     for workers in args.workers:
-        with running_server(workers) as (port, pid):
+        with running_server(workers=workers, settle_s=1.0 * workers) as live:
+            port, pid = live.port, live.pid
             rss_start = tree_rss_bytes(pid)
             result = run_load(port, args.clients, args.duration, args.max_requests)
             time.sleep(2)

@@ -13,7 +13,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from tests.api.test_real_server import running_server
+from tests.live_server import running_server
 from tests.seeds import SEED_001, SEED_003
 
 MARGIN_BYTES = 150 * 1024 * 1024
@@ -61,12 +61,11 @@ def send_batch(client: httpx.Client) -> None:
             assert client.post("/v1/plan", content=raw, headers={"content-type": "application/json"}).status_code == 422
 
 
-_SERVER_PID: list[int] = []
 
 
 def test_memory_returns_to_baseline_after_large_and_hostile_requests():
-    with running_server(pid_out=_SERVER_PID) as base_url, httpx.Client(base_url=base_url, timeout=60) as client:
-        pid = _SERVER_PID[0]
+    with running_server() as live, httpx.Client(base_url=live.base_url, timeout=60) as client:
+        pid = live.pid
         send_batch(client)  # warm every path once: imports, matplotlib in the worker, allocator pools
         time.sleep(SETTLE_S)
         baseline = tree_rss_bytes(pid)

@@ -1,75 +1,19 @@
 """The real server: ``planner serve`` as a subprocess on a free loopback port, talked to with httpx."""
 from __future__ import annotations
 
-import contextlib
-import os
-import signal
-import socket
-import subprocess
-import sys
-import tempfile
-import time
-from pathlib import Path
-
 import httpx
 import pytest
 
 from api.schemas import SEED_FOUR_THREE_FOUR, SEED_SPLINE
+from tests.live_server import running_server
 
-REPOSITORY = Path(__file__).resolve().parents[2]
-START_TIMEOUT_S = 60
 BODY_CAP = 100_000
-
-
-def free_loopback_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-@contextlib.contextmanager
-def running_server(*extra_args: str, env: dict | None = None, pid_out: list | None = None):
-    """Start ``planner serve`` on 127.0.0.1, wait for /healthz 200, yield its base URL, always stop it.
-    ``pid_out``, a list, receives the server's pid."""
-    port = free_loopback_port()
-    log = tempfile.TemporaryFile()
-    command = [sys.executable, "-m", "planner.cli", "serve", "--host", "127.0.0.1", "--port", str(port), "--log-level", "warning", *extra_args]
-    process = subprocess.Popen(
-        command, cwd=REPOSITORY, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})}, start_new_session=True
-    )
-    base_url = f"http://127.0.0.1:{port}"
-    if pid_out is not None:
-        pid_out.append(process.pid)
-    try:
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while True:
-            if process.poll() is not None:
-                log.seek(0)
-                raise RuntimeError(f"server exited with {process.returncode}:\n{log.read().decode(errors='replace')}")
-            with contextlib.suppress(httpx.HTTPError):
-                if httpx.get(f"{base_url}/healthz", timeout=1).status_code == 200:
-                    break
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"server not healthy after {START_TIMEOUT_S} s")
-            time.sleep(0.1)
-        yield base_url
-    finally:
-        if process.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(process.pid, signal.SIGTERM)
-            try:
-                process.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError):
-                    os.killpg(process.pid, signal.SIGKILL)
-                process.wait(timeout=5)
-        log.close()
 
 
 @pytest.fixture(scope="module")
 def server():
-    with running_server(env={"PLANNER_MAX_BODY_BYTES": str(BODY_CAP)}) as base_url:
-        with httpx.Client(base_url=base_url, timeout=30) as client:
+    with running_server(env={"PLANNER_MAX_BODY_BYTES": str(BODY_CAP)}) as live:
+        with httpx.Client(base_url=live.base_url, timeout=30) as client:
             yield client
 
 

@@ -1,0 +1,71 @@
+"""``planner serve`` as a subprocess on a free loopback port, for the tests and benchmarks that talk to
+the real server the way a client does. Loopback only; the server always stops, even on failure."""
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+START_TIMEOUT_S = 60
+
+
+@dataclass(frozen=True)
+class LiveServer:
+    base_url: str
+    port: int
+    pid: int
+
+
+def free_loopback_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@contextlib.contextmanager
+def running_server(*extra_args: str, env: dict | None = None, workers: int = 1, settle_s: float = 0.0):
+    """Start ``planner serve --workers N`` on 127.0.0.1 in its own process group, wait for /healthz 200
+    (then ``settle_s`` more, e.g. for every uvicorn worker to warm), yield a LiveServer, always stop it."""
+    port = free_loopback_port()
+    log = tempfile.TemporaryFile()
+    command = [sys.executable, "-m", "planner.cli", "serve", "--host", "127.0.0.1", "--port", str(port),
+               "--workers", str(workers), "--log-level", "warning", *extra_args]
+    process = subprocess.Popen(
+        command, cwd=REPOSITORY, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})}, start_new_session=True
+    )
+    base_url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + START_TIMEOUT_S
+        while True:
+            if process.poll() is not None:
+                log.seek(0)
+                raise RuntimeError(f"server exited with {process.returncode}:\n{log.read().decode(errors='replace')}")
+            with contextlib.suppress(httpx.HTTPError):
+                if httpx.get(f"{base_url}/healthz", timeout=1).status_code == 200:
+                    break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"server not healthy after {START_TIMEOUT_S} s")
+            time.sleep(0.1)
+        time.sleep(settle_s)
+        yield LiveServer(base_url, port, process.pid)
+    finally:
+        if process.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(process.pid, signal.SIGTERM)
+            try:
+                process.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(process.pid, signal.SIGKILL)
+                process.wait(timeout=5)
+        log.close()
