@@ -223,6 +223,42 @@ def unit_interval_roots(polys: np.ndarray) -> np.ndarray:
     return out
 
 
+def _cubic_real_roots(c: np.ndarray) -> np.ndarray:
+    """(k, 3) real roots of c0 + c1 x + c2 x^2 + c3 x^3 (rows of c, c3 != 0), NaN-padded: trigonometric
+    form for three real roots, Cardano for one (plus the real part of a nearly real complex pair, so a
+    nearly double root is never lost), then two Newton steps on the original cubic."""
+    a, b, e = c[:, 2] / c[:, 3], c[:, 1] / c[:, 3], c[:, 0] / c[:, 3]
+    shift = a / 3.0
+    p = b - a * shift
+    q = 2.0 * shift**3 - b * shift + e
+    disc = (0.5 * q) ** 2 + (p / 3.0) ** 3
+    roots = np.full((c.shape[0], 3), np.nan)
+    three = disc <= 0
+    if three.any():
+        r = np.sqrt(np.maximum(-p[three] / 3.0, 0.0))
+        cos_arg = np.where(r > 0, -q[three] / (2.0 * np.where(r > 0, r, 1.0) ** 3), 1.0)
+        phi = np.arccos(np.clip(cos_arg, -1.0, 1.0))
+        k = np.arange(3)[None, :]
+        roots[three] = 2.0 * r[:, None] * np.cos((phi[:, None] + 2.0 * np.pi * k) / 3.0) - shift[three, None]
+    one = ~three
+    if one.any():
+        qo, po = q[one], p[one]
+        u = np.cbrt(-0.5 * qo - np.where(qo >= 0, 1.0, -1.0) * np.sqrt(disc[one]))
+        v = np.where(u != 0, -po / (3.0 * np.where(u != 0, u, 1.0)), 0.0)
+        roots[one, 0] = u + v - shift[one]
+        pair = -0.5 * (u + v) - shift[one]  # the complex pair's real part, kept where the pair is nearly real
+        roots[one, 1] = np.where(0.8660254037844386 * np.abs(u - v) <= 1e-7 * (1.0 + np.abs(pair)), pair, np.nan)
+    x = roots
+    f = ((x + a[:, None]) * x + b[:, None]) * x + e[:, None]
+    for _ in range(2):  # Newton on the monic cubic, a step kept only where it shrinks |f| (safe at double roots)
+        slope = (3.0 * x + 2.0 * a[:, None]) * x + b[:, None]
+        trial = x - f / np.where(slope != 0, slope, np.inf)
+        f_trial = ((trial + a[:, None]) * trial + b[:, None]) * trial + e[:, None]
+        better = np.abs(f_trial) < np.abs(f)
+        x, f = np.where(better, trial, x), np.where(better, f_trial, f)
+    return x
+
+
 def _roots_of_degree(polys, scale, idx, d, out):
     """Fill out[idx, :d] with the roots of polys[idx, :d+1], rows with a negligible leading term one degree down."""
     if d == 0 or idx.size == 0:
@@ -246,6 +282,8 @@ def _roots_of_degree(polys, scale, idx, d, out):
         safe_q = np.where(q != 0, q, 1.0)
         out[idx, 0] = np.where(real, q / c2, np.nan)
         out[idx, 1] = np.where(real & (q != 0), c0 / safe_q, np.nan)
+    elif d == 3:
+        out[idx, :3] = _cubic_real_roots(c)
     else:
         companion = np.zeros((idx.size, d, d))
         companion[:, 1:, :-1] = np.eye(d - 1)

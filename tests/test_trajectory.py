@@ -136,3 +136,17 @@ def test_batched_and_per_order_peaks_agree():
     batched_value, batched_at = trajectory._peaks_batched(trajectory.derivative_stack(), (1, 2, 3))
     np.testing.assert_allclose(value, batched_value, rtol=1e-12)
     np.testing.assert_allclose(at, batched_at, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "roots, tolerance",
+    [((0.1, 0.6, 0.7), 1e-12), ((0.25, 3.0, -2.0), 1e-12), ((0.3, 0.5, 0.5), 2e-5), ((0.2, 0.2 + 1e-9, 0.9), 2e-5), ((0.5, 0.5, 0.5), 2e-5)],
+)
+def test_cubic_closed_form_keeps_close_and_double_roots(roots, tolerance):
+    """Degree-3 rows use the closed form: simple roots to 1e-12; double, triple and clustered roots are not lost."""
+    coefficients = np.polynomial.polynomial.polyfromroots(roots)[None, :] * 7.0
+    found = unit_interval_roots(coefficients)[0]
+    found = found[~np.isnan(found)]
+    for r in roots:
+        if 0 <= r <= 1:
+            assert np.min(np.abs(found - r)) < tolerance

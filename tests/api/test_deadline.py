@@ -95,9 +95,9 @@ def test_pool_answers_busy_when_no_worker_frees_up_in_time():
         pool.start()
         outcome = []
 
-        def occupy() -> None:
+        def occupy() -> None:  # holds the only worker well past the second request's own 0.5 s deadline
             try:
-                pool.run("sleep", 5.0)
+                pool.run("sleep", 5.0, deadline_s=2.0)
             except RequestDeadlineExceeded as error:
                 outcome.append(error.kind)
 
