@@ -30,6 +30,10 @@ logger = logging.getLogger("api.workers")
 
 READY_TIMEOUT_S = 60.0
 """Longest wait for a new worker's warm-up (a fresh forkserver imports the planner first)."""
+PRELOAD = ["api.workers", "planner.min_time", "planner.plot", "toppra.algorithm", "toppra.constraint", "ruckig", "matplotlib.figure", "matplotlib.backends.backend_agg"]
+"""Imported once by the forkserver, so every worker starts with the peers loaded: a fresh worker's first
+TOPP-RA or plot would otherwise spend most of a second importing toppra or matplotlib (the server process
+itself never imports them)."""
 STOP_TIMEOUT_S = 2.0
 """A worker asked to stop gets this long before it is killed."""
 
@@ -157,7 +161,7 @@ class SolverPool:
         self.max_tasks = max_tasks
         self._context = multiprocessing.get_context(start_method)
         if start_method == "forkserver":
-            self._context.set_forkserver_preload(["api.workers"])
+            self._context.set_forkserver_preload(PRELOAD)
         self._idle: queue.LifoQueue[_Worker] = queue.LifoQueue()
         self._workers: set[_Worker] = set()
         self._lock = threading.Lock()

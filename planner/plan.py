@@ -145,9 +145,13 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
     breaks = trajectory.breaks
     bounds = breaks.tolist()
     degrees = trajectory.degrees.tolist()
+    if min(degrees) == coefficients.shape[2] - 1:
+        per_segment = list(coefficients)  # views, one per segment
+    else:  # mixed degrees (4-3-4): trim the zero padding
+        per_segment = [coefficients[i, :, : d + 1] for i, d in enumerate(degrees)]
     segments = [
-        {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": coefficients[i, :, : d + 1]}
-        for i, d in enumerate(degrees)
+        {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c}
+        for i, (d, c) in enumerate(zip(degrees, per_segment))
     ]
     times = sample_times(problem, trajectory.start_time, trajectory.end_time)
     sampled = trajectory.evaluate_orders(times, 4)

@@ -74,47 +74,40 @@ def gram(degree: int, order: int) -> np.ndarray:
 
 
 class _Structure:
-    """The interval-independent part of a set of conditions: sparsity, base weights, and how each entry and
-    right-hand side scales with the interval lengths h. Cached per problem structure (family, segment
-    count, options), so a repeated structure skips rebuilding its rows."""
+    """The interval-independent part of a set of conditions: sparsity, base weights, and how each block's
+    entries and right-hand sides scale with the interval lengths h. Cached per problem structure (family,
+    segment count, options), so a repeated structure skips rebuilding its rows."""
 
     def __init__(self, blocks: list[dict], n_vars: int):
         self.n_rows = sum(b["count"] for b in blocks)
-        rows, cols, base, entry, left, right, order = [], [], [], [], [], [], []
-        kind, row_segment, row_order = [], [], []
-        start = 0
-        for b in blocks:
-            count, width = b["cols"].shape
-            rows.append(np.repeat(np.arange(start, start + count), width))
-            cols.append(b["cols"].ravel())
-            base.append(b["base"].ravel())
-            entry.append(b["entry"].ravel())
-            left.append(np.repeat(b["left"], width))
-            right.append(np.repeat(b["right"], width))
-            order.append(np.full(count * width, b["order"]))
-            kind.append(np.full(count, b["kind"]))
-            row_segment.append(b["left"])
-            row_order.append(np.full(count, b["order"]))
-            start += count
-        base = np.concatenate(base)
-        keep = base != 0
-        self.rows, self.cols, self.base = np.concatenate(rows)[keep], np.concatenate(cols)[keep], base[keep]
-        self.entry, self.left, self.right = np.concatenate(entry)[keep], np.concatenate(left)[keep], np.concatenate(right)[keep]
-        self.order = np.concatenate(order)[keep]
-        self.scaled = self.order > 0  # entries whose value depends on h (order-0 rows are exact 0/1 weights)
-        kind = np.concatenate(kind)
+        self.blocks = [(b["kind"], b["left"], b["right"], b["order"], b["base"], b["split"]) for b in blocks]
+        counts = [b["count"] for b in blocks]
+        widths = [b["cols"].shape[1] for b in blocks]
+        self.rows = np.repeat(np.arange(self.n_rows), np.repeat(widths, counts))
+        self.cols = np.concatenate([b["cols"].ravel() for b in blocks])
+        self.keep = np.concatenate([b["base"].ravel() for b in blocks]) != 0
+        self.rows, self.cols = self.rows[self.keep], self.cols[self.keep]
+        kind = np.repeat([b["kind"] for b in blocks], counts)
         self.value_rows = np.flatnonzero(kind == _VALUE)
         self.parameter = kind == _PARAMETER
-        self.value_segment = np.concatenate(row_segment)[self.value_rows]
-        self.value_order = np.concatenate(row_order)[self.value_rows]
+        self.value_segment = np.concatenate([b["left"] for b in blocks])[self.value_rows]
+        self.value_order = np.repeat([b["order"] for b in blocks], counts)[self.value_rows]
         self.n_vars = n_vars
 
     def matrix_entries(self, h: np.ndarray) -> np.ndarray:
-        """Entry values for intervals h: base * (min(h_left, h_right) / h_entry)^order (1 on condition rows)."""
-        values = self.base.copy()
-        s = self.scaled
-        values[s] *= (np.minimum(h[self.left[s]], h[self.right[s]]) / h[self.entry[s]]) ** self.order[s]
-        return values
+        """Entry values for intervals h. Condition rows keep their weights (row and entries scale alike);
+        a continuity row is scaled by min(h_left, h_right)^order, so each side gets (min / h_side)^order."""
+        parts = []
+        for kind, left, right, order, base, split in self.blocks:
+            if kind != _ZERO or order == 0:
+                parts.append(base.ravel())
+                continue
+            scale = np.minimum(h[left], h[right]) ** order
+            scaled = base.copy()
+            scaled[:, :split] *= (scale / h[left] ** order)[:, None]
+            scaled[:, split:] *= (scale / h[right] ** order)[:, None]
+            parts.append(scaled.ravel())
+        return np.concatenate(parts)[self.keep]
 
 
 _VALUE, _PARAMETER, _ZERO = 0, 1, 2
@@ -165,9 +158,8 @@ class CoefficientSpace:
             self._values.append((np.asarray(values, dtype=float), segments.size))
         if self._structure is None:
             cols, w = self._weights(segments, tau, order)
-            entry = np.repeat(segments[:, None], self.width, axis=1)
             kind = _PARAMETER if values is None else _VALUE
-            self._blocks.append({"cols": cols, "base": w, "entry": entry, "left": segments, "right": segments, "order": order, "kind": kind, "count": segments.size})
+            self._blocks.append({"cols": cols, "base": w, "left": segments, "right": segments, "order": order, "kind": kind, "count": segments.size, "split": self.width})
 
     def match(self, left, tau_left: float, right, tau_right: float, order: int) -> None:
         """d^order q / dt^order equal at (left, tau_left) and (right, tau_right): continuity or wrap-around.
@@ -179,10 +171,9 @@ class CoefficientSpace:
         right = np.atleast_1d(np.asarray(right, dtype=int))
         cl, wl = self._weights(left, tau_left, order)
         cr, wr = self._weights(right, tau_right, order)
-        entry = np.concatenate([np.repeat(left[:, None], self.width, axis=1), np.repeat(right[:, None], self.width, axis=1)], axis=1)
         self._blocks.append(
-            {"cols": np.concatenate([cl, cr], axis=1), "base": np.concatenate([wl, -wr], axis=1), "entry": entry,
-             "left": left, "right": right, "order": order, "kind": _ZERO, "count": left.size}
+            {"cols": np.concatenate([cl, cr], axis=1), "base": np.concatenate([wl, -wr], axis=1),
+             "left": left, "right": right, "order": order, "kind": _ZERO, "count": left.size, "split": self.width}
         )
 
     # ----- solving -----
@@ -227,7 +218,7 @@ class CoefficientSpace:
             backend = "dense-lu"
         else:
             solution, residual, backend = _solve_large(n_rows, rows, cols, vals, right)
-        scale = max(1.0, float(np.max(np.abs(right))))
+        scale = max(1.0, float(np.max(np.abs(right)))) * (right.shape[1] if residual.ndim == 1 else 1)  # 1-D: summed columns
         if not np.all(np.isfinite(solution)) or np.max(np.abs(residual), initial=0.0) > 1e-6 * scale:
             raise SolverFailure("the conditions are numerically singular for these times (check the knot spacing)")
         return solution[:, : self.dof], solution[:, self.dof :], backend
@@ -354,10 +345,13 @@ def _solve_large(n: int, rows, cols, vals, right):
             solution = solve_banded((lower, upper), banded, permuted, check_finite=False)
         except np.linalg.LinAlgError:
             raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
-        residual = -permuted  # A_perm x - b_perm, one diagonal of the band at a time
+        # residual of the summed columns, one diagonal of the band at a time: a near-singular system shows
+        # in any combination of right-hand sides, and this costs one column instead of all
+        combined = solution.sum(axis=1)
+        residual = -permuted.sum(axis=1)
         for offset in range(-lower, upper + 1):
             lo, hi = max(0, -offset), n - max(0, offset)
-            residual[lo:hi] += banded[upper - offset, lo + offset : hi + offset, None] * solution[lo + offset : hi + offset]
+            residual[lo:hi] += banded[upper - offset, lo + offset : hi + offset] * combined[lo + offset : hi + offset]
         return solution, residual, "banded-lu"
     else:
         matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n, n))
