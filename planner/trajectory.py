@@ -282,7 +282,7 @@ def _roots_of_degree(polys, scale, idx, d, out):
         safe_q = np.where(q != 0, q, 1.0)
         out[idx, 0] = np.where(real, q / c2, np.nan)
         out[idx, 1] = np.where(real & (q != 0), c0 / safe_q, np.nan)
-    elif d == 3:
+    elif d == 3 and idx.size >= 64:  # the closed form wins on large batches, eigenvalues on small ones
         out[idx, :3] = _cubic_real_roots(c)
     else:
         companion = np.zeros((idx.size, d, d))

@@ -143,8 +143,9 @@ def test_batched_and_per_order_peaks_agree():
     [((0.1, 0.6, 0.7), 1e-12), ((0.25, 3.0, -2.0), 1e-12), ((0.3, 0.5, 0.5), 2e-5), ((0.2, 0.2 + 1e-9, 0.9), 2e-5), ((0.5, 0.5, 0.5), 2e-5)],
 )
 def test_cubic_closed_form_keeps_close_and_double_roots(roots, tolerance):
-    """Degree-3 rows use the closed form: simple roots to 1e-12; double, triple and clustered roots are not lost."""
-    coefficients = np.polynomial.polynomial.polyfromroots(roots)[None, :] * 7.0
+    """Large degree-3 batches use the closed form: simple roots to 1e-12; double, triple and clustered roots
+    are not lost."""
+    coefficients = np.repeat(np.polynomial.polynomial.polyfromroots(roots)[None, :] * 7.0, 64, axis=0)  # a closed-form batch
     found = unit_interval_roots(coefficients)[0]
     found = found[~np.isnan(found)]
     for r in roots:
