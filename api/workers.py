@@ -15,11 +15,13 @@ FastAPI runs the solver routes in its thread pool, and each worker serves one re
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
 import queue
 import signal
+import sys
 import threading
 import time
 from typing import Any, Callable
@@ -108,13 +110,37 @@ def _serve(connection) -> None:
             connection.send(("exception", f"cannot send the result: {type(error).__name__}: {error}"))
 
 
+_MAIN_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def _main_module_hidden():
+    """Start a worker without naming ``__main__`` to it: a worker needs only ``api.workers``, and re-running
+    the parent's main script (a REPL, ``python - <<EOF``, a notebook, an unguarded script) would fail or
+    start the service again."""
+    main = sys.modules.get("__main__")
+    if main is None:
+        yield
+        return
+    with _MAIN_LOCK:
+        saved = {name: main.__dict__[name] for name in ("__file__", "__spec__") if name in main.__dict__}
+        main.__dict__.pop("__file__", None)
+        main.__spec__ = None  # multiprocessing reads __spec__ and __file__ to name the main module
+        try:
+            yield
+        finally:
+            main.__dict__.pop("__spec__", None)
+            main.__dict__.update(saved)
+
+
 class _Worker:
     """One worker process and the parent's end of its pipe."""
 
     def __init__(self, context) -> None:
         parent_end, child_end = context.Pipe(duplex=True)
         self.process = context.Process(target=_serve, args=(child_end,), name="planner-solver", daemon=True)
-        self.process.start()
+        with _main_module_hidden():
+            self.process.start()
         child_end.close()
         self.connection = parent_end
         self.ready = False

@@ -143,3 +143,20 @@ def test_limits_are_listed_with_their_variables(client):
 def test_deadline_settings_from_the_environment():
     settings = Settings.from_environment({"PLANNER_REQUEST_DEADLINE_S": "2.5", "PLANNER_SOLVER_WORKERS": "3", "PLANNER_CORS_ORIGINS": "http://a.example"})
     assert (settings.request_deadline_s, settings.solver_workers, settings.cors_origin_list) == (2.5, 3, ["http://a.example"])
+
+
+def test_workers_start_from_a_script_without_a_file():
+    """Workers never re-run the parent's __main__: the app works from `python -` (stdin), a REPL or a notebook."""
+    import subprocess
+    import sys
+
+    script = (
+        "from fastapi.testclient import TestClient\n"
+        "from api.app import create_app\n"
+        "from api.settings import Settings\n"
+        "with TestClient(create_app(Settings(solver_workers=1))) as client:\n"
+        "    r = client.post('/v1/plot?format=svg', json={'method': 'quintic', 'times': [0, 1], 'start': {'position': 0}, 'goal': {'position': 1}})\n"
+        "    print(r.status_code, r.content[:5])\n"
+    )
+    done = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, timeout=120, cwd=os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
+    assert done.stdout.strip() == "200 b'<?xml'", done.stderr[-2000:]
