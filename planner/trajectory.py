@@ -206,9 +206,10 @@ def horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
 def unit_interval_roots(polys: np.ndarray) -> np.ndarray:
     """Real roots in [0, 1] of each row of ascending coefficients (R, n): returns (R, n-1), NaN-padded.
 
-    Closed form up to degree 2, batched companion-matrix eigenvalues above. Rows whose leading coefficient
-    is below 1e-13 of their largest are handed down one degree. Near-real roots of a nearly double root are
-    kept by their real part: that can only add candidates, never lose a peak.
+    Closed form up to degree 2 (and degree 3 in batches of 64 rows or more), batched companion-matrix
+    eigenvalues otherwise. Rows whose leading coefficient is below 1e-13 of their largest are handed down
+    one degree. Near-real roots of a nearly double root are kept by their real part: that can only add
+    candidates, never lose a peak.
     """
     rows, n = polys.shape
     out = np.full((rows, max(n - 1, 1)), np.nan)
