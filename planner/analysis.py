@@ -51,8 +51,7 @@ def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tu
 
 def boundary_notes(trajectory: PiecewisePolynomial) -> list[str]:
     """Scaling divides boundary velocity by k and acceleration by k^2: say so where they are non-zero."""
-    stack = trajectory.derivative_stack()
-    ends = np.stack([stack[:3, 0, :, 0], stack[:3, -1].sum(axis=2)])  # (start/end, position/velocity/acceleration, dof)
+    ends = trajectory.knot_states(3)[:, [0, -1]].transpose(1, 0, 2)  # (start/end, position/velocity/acceleration, dof)
     scale = max(1.0, float(np.abs(ends[:, 0]).max()))
     moving = np.abs(ends[:, 1:]) > 1e-9 * scale
     if not moving.any():

@@ -155,8 +155,7 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
     ]
     times = sample_times(problem, trajectory.start_time, trajectory.end_time)
     sampled = trajectory.evaluate_orders(times, 4)
-    stack = trajectory.derivative_stack()
-    knots = np.concatenate([stack[:3, :, :, 0], stack[:3, -1:, :, :].sum(axis=3)], axis=1)  # (3, m+1, dof)
+    knots = trajectory.knot_states(3)
     return {
         "_coefficients_finite": bool(np.isfinite(coefficients).all()),
         "method": problem.method,

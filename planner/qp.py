@@ -292,8 +292,8 @@ class CoefficientSpace:
                 z[:, j] = _solve_small_qp(backend, 2 * reduced, 2 * linear[:, j], g, -bound - offset[:, j], bound - offset[:, j])
             trajectory = self.trajectory(x0 + null @ z)
             worst = 1.0
-            for q in orders:
-                value, _ = trajectory.peak(QUANTITY_ORDER[q])
+            peak_values, _ = trajectory.peaks([QUANTITY_ORDER[q] for q in orders])
+            for q, value in zip(orders, peak_values):
                 ratio = np.abs(value) / limits[q]
                 worst = max(worst, float(ratio.max()))
                 over = ratio > 1 + LIMIT_TOLERANCE
@@ -364,8 +364,8 @@ def _solve_large(n: int, rows, cols, vals, right):
 
 
 def _raise_if_violated(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray], prefix: str) -> None:
-    for q, limit in limits.items():
-        value, at = trajectory.peak(QUANTITY_ORDER[q])
+    values, instants = trajectory.peaks([QUANTITY_ORDER[q] for q in limits])
+    for (q, limit), value, at in zip(limits.items(), values, instants):
         ratio = np.abs(value) / limit
         j = int(np.argmax(ratio))
         if ratio[j] > 1 + LIMIT_TOLERANCE:

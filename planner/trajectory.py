@@ -93,10 +93,14 @@ class PiecewisePolynomial:
         index, tau = self.locate(t)
         return horner(self.derivative_stack()[:orders, index], tau[None, :, None])
 
+    def knot_states(self, orders: int) -> np.ndarray:
+        """(orders, m+1, dof): derivatives 0..orders-1 at every break (right segment; the last from the left)."""
+        stack = self.derivative_stack()[:orders]
+        return np.concatenate([stack[:, :, :, 0], stack[:, -1:, :, :].sum(axis=3)], axis=1)
+
     def knot_values(self, derivative: int) -> np.ndarray:
         """(m+1, dof) value of the derivative at every break (right segment, last break from the left)."""
-        d = self.derivative_coefficients(derivative)
-        return np.concatenate([d[:, :, 0], d[-1:, :, :].sum(axis=2)], axis=0)
+        return self.knot_states(derivative + 1)[derivative]
 
     # ----- exact extremes -----
     def peaks(self, orders=(1, 2, 3)) -> tuple[np.ndarray, np.ndarray]:
@@ -105,34 +109,38 @@ class PiecewisePolynomial:
         Exact: candidates are the segment ends and the real roots in [0, 1] of derivative r + 1, found for
         all segments and joints at once. Ties go to the earliest instant.
         """
-        stack = self.derivative_stack()
-        m, dof, n = self.coefficients.shape
+        m, dof, _ = self.coefficients.shape
         if m * dof <= 64:
-            return self._peaks_batched(stack, tuple(orders))
+            return self._peaks_batched(self.derivative_stack(), tuple(orders))
         values, times = np.zeros((len(orders), dof)), np.zeros((len(orders), dof))
+        joints = np.arange(dof)
         for i, r in enumerate(orders):
-            width = n - r  # coefficients of derivative r that can be non-zero
-            if width <= 0:
-                values[i], times[i] = 0.0, self.breaks[0]
-                continue
-            p = stack[r, :, :, :width]
-            ends = np.stack([p[:, :, 0], p.sum(axis=2)], axis=2)  # (m, dof, 2): tau = 0, 1
-            if width > 2:
-                roots = unit_interval_roots(stack[r + 1, :, :, : width - 1].reshape(-1, width - 1)).reshape(m, dof, -1)
-                found = ~np.isnan(roots)
-                tau = np.concatenate([_ENDS[: 2 * m * dof].reshape(m, dof, 2) if m * dof <= 64 else np.tile([0.0, 1.0], (m, dof, 1)), np.where(found, roots, 0.0)], axis=2)
-                candidates = np.concatenate([ends, np.where(found, horner(p[:, :, None, :], np.where(found, roots, 0.0)), 0.0)], axis=2)
-            else:
-                tau = np.tile([0.0, 1.0], (m, dof, 1))
-                candidates = ends
+            candidates, tau = self.segment_extremes(r)
             k = candidates.shape[2]
-            flat = np.abs(candidates).transpose(1, 0, 2).reshape(dof, m * k)
-            best = np.argmax(flat, axis=1)
+            best = np.argmax(np.abs(candidates).transpose(1, 0, 2).reshape(dof, m * k), axis=1)
             segment, slot = np.divmod(best, k)
-            joints = np.arange(dof)
             values[i] = candidates[segment, joints, slot]
             times[i] = self.breaks[segment] + tau[segment, joints, slot] * self.intervals[segment]
         return values, times
+
+    def segment_extremes(self, order: int) -> tuple[np.ndarray, np.ndarray]:
+        """Candidate values of d^order q/dt^order in every segment and their tau: two (m, dof, k) arrays.
+
+        The candidates are tau = 0, 1 and the real roots in [0, 1] of the next derivative (missing roots
+        repeat tau = 0), so max |value| over k is the segment's exact extreme."""
+        stack = self.derivative_stack()
+        m, dof, n = self.coefficients.shape
+        width = n - order  # coefficients of the derivative that can be non-zero
+        if width <= 0:
+            return np.zeros((m, dof, 1)), np.zeros((m, dof, 1))
+        p = stack[order, :, :, :width]
+        ends = np.stack([p[:, :, 0], p.sum(axis=2)], axis=2)  # (m, dof, 2): tau = 0, 1
+        end_tau = np.tile([0.0, 1.0], (m, dof, 1))
+        if width <= 2:
+            return ends, end_tau
+        roots = unit_interval_roots(stack[order + 1, :, :, : width - 1].reshape(-1, width - 1)).reshape(m, dof, -1)
+        roots = np.where(np.isnan(roots), 0.0, roots)
+        return np.concatenate([ends, horner(p[:, :, None, :], roots)], axis=2), np.concatenate([end_tau, roots], axis=2)
 
     def _peaks_batched(self, stack: np.ndarray, orders: tuple) -> tuple[np.ndarray, np.ndarray]:
         """peaks() for small trajectories: every order in one root finding and one evaluation (fewer calls)."""
@@ -183,9 +191,6 @@ class PiecewisePolynomial:
         shift = -self.breaks[:-1][:, None, None]
         transform = binom[None] * np.where(power >= 0, shift ** np.maximum(power, 0), 0.0)  # (m, j, k)
         return np.einsum("mjk,mdk->mdj", transform, local)
-
-
-_ENDS = np.tile([0.0, 1.0], 64)
 
 
 @lru_cache(maxsize=16)

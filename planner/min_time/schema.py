@@ -16,7 +16,7 @@ from pydantic_core import PydanticCustomError
 
 from ..caps import CAPS
 from ..plan import validate
-from ..schema import CubicSplineProblem, FourThreeFourProblem, Limits, PositiveNumber, QuinticProblem, StrictInt, ViaPointsProblem
+from ..schema import CubicSplineProblem, FourThreeFourProblem, Limits, QuinticProblem, StrictInt, ViaPointsProblem
 
 METHODS = ("uniform_scaling", "toppra", "ruckig", "optimized_durations")
 MethodName = Literal["uniform_scaling", "toppra", "ruckig", "optimized_durations"]

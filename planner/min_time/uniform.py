@@ -9,18 +9,13 @@ import numpy as np
 
 from .. import analysis
 from ..qp import QUANTITY_ORDER
-from ..trajectory import PiecewisePolynomial, horner, unit_interval_roots
+from ..trajectory import PiecewisePolynomial
 
 
 def segment_peaks(trajectory: PiecewisePolynomial, order: int) -> np.ndarray:
     """(m, dof) exact max |d^order q / dt^order| over each segment (ends and interior roots)."""
-    p = trajectory.derivative_coefficients(order)
-    m, dof, n = p.shape
-    rows = p.reshape(m * dof, n)
-    slope = rows[:, 1:] * np.arange(1, n)
-    candidates = np.concatenate([np.zeros((m * dof, 1)), np.ones((m * dof, 1)), unit_interval_roots(slope)], axis=1)
-    candidates = np.where(np.isnan(candidates), 0.0, candidates)
-    return np.max(np.abs(horner(rows[:, None, :], candidates)), axis=1).reshape(m, dof)
+    candidates, _ = trajectory.segment_extremes(order)
+    return np.abs(candidates).max(axis=2)
 
 
 def segment_factors(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray]) -> np.ndarray:
@@ -34,11 +29,8 @@ def segment_factors(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarra
 
 def limit_ratio(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray]) -> float:
     """Worst exact peak / limit over joints and limited quantities (1.0 = exactly at a limit)."""
-    worst = 0.0
-    for quantity, limit in limits.items():
-        value, _ = trajectory.peak(QUANTITY_ORDER[quantity])
-        worst = max(worst, float(np.max(np.abs(value) / limit)))
-    return worst
+    value, _ = trajectory.peaks([QUANTITY_ORDER[q] for q in limits])
+    return float(max(np.max(np.abs(v) / limit) for v, limit in zip(value, limits.values())))
 
 
 def run(request, trajectory: PiecewisePolynomial) -> tuple[dict, PiecewisePolynomial | None]:
