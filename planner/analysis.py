@@ -26,14 +26,17 @@ def peaks(trajectory: PiecewisePolynomial) -> dict[str, tuple[np.ndarray, np.nda
 
 
 def limits_check(peak: dict, limits: dict[str, np.ndarray]) -> dict | None:
-    """Every (joint, quantity) whose exact peak exceeds its limit, at its worst instant."""
+    """Every (joint, quantity) whose exact peak exceeds its limit, at its worst instant.
+
+    A few numbers per joint: plain floats are quicker than numpy calls here."""
     if not limits:
         return None
     violations = []
     for q, limit in limits.items():
         value, at = peak[q]
-        for j in np.flatnonzero(np.abs(value) > limit * (1 + LIMIT_TOLERANCE)):
-            violations.append({"joint": int(j), "quantity": q, "peak": float(value[j]), "limit": float(limit[j]), "time": float(at[j])})
+        for j, (v, bound) in enumerate(zip(value.tolist(), limit.tolist())):
+            if abs(v) > bound * (1 + LIMIT_TOLERANCE):
+                violations.append({"joint": j, "quantity": q, "peak": v, "limit": bound, "time": float(at[j])})
     return {"satisfied": not violations, "violations": violations}
 
 
@@ -42,26 +45,25 @@ def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tu
     best, binding = 0.0, None
     for q, limit in limits.items():
         value, at = peak[q]
-        k = (np.abs(value) / limit) ** (1.0 / QUANTITY_ORDER[q])
-        j = int(np.argmax(k))
-        if k[j] > best:
-            best, binding = float(k[j]), (j, q, float(at[j]))
+        power = 1.0 / QUANTITY_ORDER[q]
+        for j, (v, bound) in enumerate(zip(value.tolist(), limit.tolist())):
+            k = (abs(v) / bound) ** power
+            if k > best:
+                best, binding = k, (j, q, float(at[j]))
     return best, binding
 
 
-def boundary_notes(trajectory: PiecewisePolynomial) -> list[str]:
-    """Scaling divides boundary velocity by k and acceleration by k^2: say so where they are non-zero."""
-    ends = trajectory.knot_states(3)[:, [0, -1]].transpose(1, 0, 2)  # (start/end, position/velocity/acceleration, dof)
-    scale = max(1.0, float(np.abs(ends[:, 0]).max()))
-    moving = np.abs(ends[:, 1:]) > 1e-9 * scale
-    if not moving.any():
-        return []
+def boundary_notes(trajectory: PiecewisePolynomial, knots: np.ndarray | None = None) -> list[str]:
+    """Scaling divides boundary velocity by k and acceleration by k^2: say so where they are non-zero.
+
+    knots: (>=3, m+1, dof) knot states if already computed (trajectory.knot_states(3))."""
+    states = trajectory.knot_states(3) if knots is None else knots
+    ends = states[:3, [0, -1]].tolist()  # [position/velocity/acceleration][start/end][joint]: a few numbers
+    threshold = 1e-9 * max(1.0, *(abs(x) for x in ends[0][0] + ends[0][1]))
     notes = []
-    for order, name in ((1, "velocity"), (2, "acceleration")):
+    for order, name, power in ((1, "velocity", "k"), (2, "acceleration", "k^2")):
         for index, end in enumerate(("start", "end")):
-            joints = np.flatnonzero(moving[index, order - 1])
-            if joints.size:
-                power = "k" if order == 1 else "k^2"
-                listed = ", ".join(f"joint {j}: {ends[index, order, j]:.6g}" for j in joints.tolist())
+            listed = ", ".join(f"joint {j}: {x:.6g}" for j, x in enumerate(ends[order][index]) if abs(x) > threshold)
+            if listed:
                 notes.append(f"{end} {name} is non-zero ({listed}); uniform scaling divides it by {power}")
     return notes

@@ -7,8 +7,10 @@ parse (pydantic, typed errors) -> family solve (coefficient-space QP) -> exact a
 from __future__ import annotations
 
 import contextlib
+import functools
 import gc
 import math
+import sys
 
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
@@ -17,6 +19,7 @@ from . import analysis
 from .caps import CAPS
 from .errors import InvalidProblem, SolverFailure
 from .families import SOLVERS
+from .qp import QUANTITY_ORDER
 from .schema import PlanProblem
 from .trajectory import PiecewisePolynomial
 
@@ -67,7 +70,11 @@ def paused_gc():
 def sample_times(problem, start: float, end: float) -> np.ndarray:
     """Sample instants over [start, end]: `samples` evenly spaced (default 101), or every `sample_period`."""
     if problem.sample_period is None:
-        return np.linspace(start, end, problem.samples or DEFAULT_SAMPLES)
+        count = problem.samples or DEFAULT_SAMPLES
+        times = _steps(count) * ((end - start) / (count - 1))
+        times += start
+        times[-1] = end
+        return times
     period = problem.sample_period
     steps = (end - start) / period * (1 + 1e-12)  # may be inf for a denormal period
     if not steps < min(CAPS.max_samples, CAPS.max_sample_values // problem.dof):
@@ -86,6 +93,14 @@ def sample_times(problem, start: float, end: float) -> np.ndarray:
     return times
 
 
+@functools.lru_cache(maxsize=8)
+def _steps(count: int) -> np.ndarray:
+    """[0, 1, ..., count - 1] as floats (read-only, shared)."""
+    steps = np.arange(float(count))
+    steps.flags.writeable = False
+    return steps
+
+
 def solve_problem(problem) -> dict:
     """Solve a validated problem; the response dict holds numpy arrays for the large fields.
 
@@ -99,38 +114,35 @@ def solve_problem(problem) -> dict:
 def _solve_problem(problem) -> dict:
     trajectory, solver = SOLVERS[problem.method](problem)
     peak = analysis.peaks(trajectory)
+    knots = trajectory.knot_states(3)
     limits = problem.limit_arrays
     scaling = None
     mode = problem.scaling_mode
     if mode != "none" and limits:
         factor, binding = analysis.scaling_factor(peak, limits)
-        notes = analysis.boundary_notes(trajectory)
+        notes = analysis.boundary_notes(trajectory, knots)
         if binding is None:  # no motion at all: nothing to scale
             factor = 1.0
             notes.append("the motion is stationary: scaling is undefined, the duration is kept")
-        scaled = trajectory.scale_time(factor)
-        if not np.all(np.isfinite(scaled.breaks)):
+        start = trajectory.start_time
+        duration = (start + factor * trajectory.duration) - start  # as the scaled breaks give it
+        if not math.isfinite(duration) or not math.isfinite(start + duration):
             raise InvalidProblem(f"time scaling by {factor:g} overflows the times; check the limits' units", loc=("limits",))
         scaling = {
             "factor": factor,
-            "duration": scaled.duration,
+            "duration": duration,
             "binding": None
             if binding is None
-            else {
-                "joint": binding[0],
-                "quantity": binding[1],
-                "time": binding[2],
-                "scaled_time": float(trajectory.start_time + factor * (binding[2] - trajectory.start_time)),
-            },
+            else {"joint": binding[0], "quantity": binding[1], "time": binding[2], "scaled_time": start + factor * (binding[2] - start)},
             "applied": mode == "apply",
             "notes": notes,
         }
-        if mode == "apply":
-            trajectory = scaled
-            peak = analysis.peaks(trajectory)
+        if mode == "apply":  # derivatives of order r divide by factor^r; instants stretch about the start
+            trajectory = trajectory.scale_time(factor)
+            knots = knots * (1.0 / factor) ** np.arange(3.0)[:, None, None]
+            peak = {q: (value / factor ** QUANTITY_ORDER[q], start + factor * (at - start)) for q, (value, at) in peak.items()}
     with paused_gc():
-        response = describe(trajectory, problem, peak)
-    check_finite(response)
+        response = describe(trajectory, problem, peak, knots)
     if problem.profile_format == "ros":
         response["samples"] = ros_points(response["samples"], trajectory.start_time, problem.joint_names or [f"joint_{j}" for j in range(trajectory.dof)])
     response["limits_check"] = analysis.limits_check(peak, limits)
@@ -139,28 +151,34 @@ def _solve_problem(problem) -> dict:
     return response
 
 
-def describe(trajectory: PiecewisePolynomial, problem, peak: dict) -> dict:
-    """Coefficients, knots, peaks and samples of a trajectory in the problem's basis."""
+def describe(trajectory: PiecewisePolynomial, problem, peak: dict, knots: np.ndarray | None = None) -> dict:
+    """Coefficients, knots, peaks and samples of a trajectory in the problem's basis.
+
+    knots: (3, m+1, dof) position/velocity/acceleration at the breaks, if already computed. Raises
+    SolverFailure when a number would not be finite (see check_finite)."""
     coefficients = trajectory.coefficients_in(problem.basis)
+    check_finite(trajectory, coefficients)
     breaks = trajectory.breaks
     bounds = breaks.tolist()
-    degrees = trajectory.degrees.tolist()
-    if min(degrees) == coefficients.shape[2] - 1:
+    m, _, width = coefficients.shape
+    if trajectory._degrees is None or not (trajectory._degrees < width - 1).any():
+        degrees = [width - 1] * m
         per_segment = list(coefficients)  # views, one per segment
     else:  # mixed degrees (4-3-4): trim the zero padding
+        degrees = trajectory.degrees.tolist()
         per_segment = [coefficients[i, :, : d + 1] for i, d in enumerate(degrees)]
     segments = [
         {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c}
         for i, (d, c) in enumerate(zip(degrees, per_segment))
     ]
-    times = sample_times(problem, trajectory.start_time, trajectory.end_time)
+    times = sample_times(problem, bounds[0], bounds[-1])
     sampled = trajectory.evaluate_orders(times, 4)
-    knots = trajectory.knot_states(3)
+    if knots is None:
+        knots = trajectory.knot_states(3)
     return {
-        "_coefficients_finite": bool(np.isfinite(coefficients).all()),
         "method": problem.method,
         "dof": trajectory.dof,
-        "duration": trajectory.duration,
+        "duration": bounds[-1] - bounds[0],
         "breaks": breaks,
         "basis": problem.basis,
         "segments": segments,
@@ -193,31 +211,29 @@ def ros_points(samples: dict, start: float, joint_names: list[str]) -> dict:
     }
 
 
-def check_finite(response: dict) -> None:
-    """Raise SolverFailure if any number in the response is NaN or infinite (overflow in the user's units)."""
-    arrays = [response["breaks"], *response["knots"].values(), *response["samples"].values()]
-    total = sum(float(a.sum()) for a in arrays) + sum(p["value"] + p["time"] for v in response["peaks"].values() for p in v)
-    if math.isfinite(total) and response.pop("_coefficients_finite"):
-        return  # a finite sum means every term is finite; an infinite one is checked term by term below
-    response.pop("_coefficients_finite", None)
-    ok = all(np.isfinite(a).all() for a in arrays) and all(
-        math.isfinite(p["value"]) and math.isfinite(p["time"]) for v in response["peaks"].values() for p in v
-    )
-    if not ok or not np.isfinite(np.concatenate([s["coefficients"].ravel() for s in response["segments"]])).all():
+def check_finite(trajectory: PiecewisePolynomial, coefficients: np.ndarray) -> None:
+    """Raise SolverFailure if a number of the response would be NaN or infinite (overflow in the user's units).
+
+    Every sample, knot state and peak is a derivative polynomial evaluated at tau in [0, 1], so it is
+    bounded by n max |derivative coefficient|: when that bound is finite, so is every such number. The
+    returned coefficients (local or absolute basis) must be finite too. max and min make no temporaries;
+    a NaN fails every comparison."""
+    stack = trajectory.derivative_stack()
+    evaluated = sys.float_info.max / stack.shape[0]
+    extremes = (float(stack.max()), float(stack.min()))
+    returned = (float(coefficients.max()), float(coefficients.min()))
+    if not (all(abs(x) <= evaluated for x in extremes) and all(abs(x) <= sys.float_info.max for x in returned)):
         raise SolverFailure("the result overflows floating point (non-finite numbers); rescale the units of times or positions")
 
 
 def to_json_types(response: dict) -> dict:
-    """The response with its numpy arrays as lists (they sit at the top level, one level down, and in the
-    segments' coefficients); everything else is plain already."""
-
-    def plain(value):
-        if isinstance(value, np.ndarray):
-            return value.tolist()
-        if isinstance(value, dict):
-            return {k: v.tolist() if isinstance(v, np.ndarray) else v for k, v in value.items()}
-        return value
-
-    out = {k: plain(v) for k, v in response.items()}
+    """The response of solve_problem with its numpy arrays as lists: breaks, the segments' coefficients,
+    the knots and the samples (ros points are lists already)."""
+    out = dict(response)
+    out["breaks"] = response["breaks"].tolist()
     out["segments"] = [{**s, "coefficients": s["coefficients"].tolist()} for s in response["segments"]]
+    out["knots"] = {k: v.tolist() for k, v in response["knots"].items()}
+    samples = response["samples"]
+    if "points" not in samples:
+        out["samples"] = {k: v.tolist() for k, v in samples.items()}
     return out

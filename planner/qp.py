@@ -9,12 +9,30 @@ Every family here has as many conditions as coefficients once the boundary value
 counted as parameters ``z``; so the QP is solved by null-space elimination through one square
 factorization, x = X0 + N z:
 
-- no freedom: x = X0 (direct solve: dense LU when small, SuperLU on the sparse banded matrix otherwise);
+- no freedom: x = X0 (direct solve, by one of three paths below);
 - freedom, no limits: z minimizes the reduced cost (a small dense solve);
 - freedom and limits: z solves a small dense QP whose inequalities bound velocity/acceleration/jerk at
   collocation points, through CasADi ``conic`` (qpOASES) or qpsolvers (OSQP). Solver objects are cached
   by problem structure. The result is then checked exactly (root-based peaks); where a limit is still
   exceeded between collocation points, that bound is tightened by limit/peak and the QP is solved again.
+
+The square solve takes one of three paths:
+
+- dense: LAPACK ``gesv`` on the full coefficient system, up to DENSE_LIMIT unknowns;
+- knot states (splines through their knots, ``through_knots``, above DENSE_LIMIT unknowns while
+  KNOT_STATES is on): a spline of odd degree 2p+1 written in terms of its knot states (derivatives
+  0..p at every knot, the Hermite form) meets its knot positions and its continuity of orders 1..p
+  identically, so only the remaining rows (higher continuity, end conditions, wrap-around, free
+  parameters) are solved, over the p unknown derivatives per knot: a tridiagonal system for the
+  clamped or natural cubic spline, a narrow band in general (LAPACK banded LU), SuperLU for periodic
+  ends. The segments' coefficients then follow from their two end states. The same QP, through
+  another null-space basis;
+- coefficients: the full coefficient system as a band (``gbsv``) or through SuperLU, for large problems
+  that are not splines through their knots.
+
+Rows are scaled to keep entries O(1) whatever the knot spacing: a condition on a derivative of order r is
+taken in normalized time (multiplied by h^r), a continuity row by min(h_left, h_right)^r, and a knot
+state of order r is measured in the normalized time of the shorter interval next to its knot.
 """
 from __future__ import annotations
 
@@ -24,23 +42,32 @@ import sys
 import threading
 import time
 import warnings
-from functools import lru_cache
+from fractions import Fraction
+from functools import cached_property, lru_cache
 from math import factorial
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sparse
 import scipy.sparse.linalg as sparse_linalg
 from scipy.linalg import solve_banded
+from scipy.linalg.lapack import dgesv
 
 from .caps import CAPS
 from .errors import InfeasibleProblem, InvalidProblem, SolverFailure, SolverTimeout
 from .trajectory import PiecewisePolynomial
 
-DENSE_LIMIT = 160  # unknowns up to which a dense LU beats building a sparse one
+DENSE_LIMIT = 160  # unknowns up to which a dense LU of the full system beats the other paths
+KNOT_STATES = True  # splines through their knots above DENSE_LIMIT: solve for the knot states only
 COLLOCATION_POINTS = 16  # per segment, ends included, for limit inequalities
 TIGHTENING_ROUNDS = 8
 LIMIT_TOLERANCE = 1e-9  # relative: a peak up to limit * (1 + tol) meets the limit
+RESIDUAL_TOLERANCE = 1e-6  # relative to the largest right-hand side: above it, the conditions are numerically singular
+BAND_LIMIT = 64  # lower + upper bandwidth up to which a banded LU is used instead of SuperLU
 QUANTITY_ORDER = {"velocity": 1, "acceleration": 2, "jerk": 3}
+
+SINGULAR = "the conditions are singular: no unique motion satisfies them"
+NUMERICALLY_SINGULAR = "the conditions are numerically singular for these times (check the knot spacing)"
 
 
 def _falling(k: np.ndarray, order: int) -> np.ndarray:
@@ -73,74 +100,64 @@ def gram(degree: int, order: int) -> np.ndarray:
     return np.where((k[:, None] >= order) & (k[None, :] >= order), g, 0.0)
 
 
-class _Structure:
-    """The interval-independent part of a set of conditions: sparsity, base weights, and how each block's
-    entries and right-hand sides scale with the interval lengths h. Cached per problem structure (family,
-    segment count, options), so a repeated structure skips rebuilding its rows."""
-
-    def __init__(self, blocks: list[dict], n_vars: int):
-        self.n_rows = sum(b["count"] for b in blocks)
-        self.blocks = [(b["kind"], b["left"], b["right"], b["order"], b["base"], b["split"]) for b in blocks]
-        counts = [b["count"] for b in blocks]
-        widths = [b["cols"].shape[1] for b in blocks]
-        self.rows = np.repeat(np.arange(self.n_rows), np.repeat(widths, counts))
-        self.cols = np.concatenate([b["cols"].ravel() for b in blocks])
-        self.keep = np.concatenate([b["base"].ravel() for b in blocks]) != 0
-        self.rows, self.cols = self.rows[self.keep], self.cols[self.keep]
-        kind = np.repeat([b["kind"] for b in blocks], counts)
-        self.value_rows = np.flatnonzero(kind == _VALUE)
-        self.parameter = kind == _PARAMETER
-        self.value_segment = np.concatenate([b["left"] for b in blocks])[self.value_rows]
-        self.value_order = np.repeat([b["order"] for b in blocks], counts)[self.value_rows]
-        self.n_vars = n_vars
-
-    def matrix_entries(self, h: np.ndarray) -> np.ndarray:
-        """Entry values for intervals h. Condition rows keep their weights (row and entries scale alike);
-        a continuity row is scaled by min(h_left, h_right)^order, so each side gets (min / h_side)^order."""
-        parts = []
-        for kind, left, right, order, base, split in self.blocks:
-            if kind != _ZERO or order == 0:
-                parts.append(base.ravel())
-                continue
-            scale = np.minimum(h[left], h[right]) ** order
-            scaled = base.copy()
-            scaled[:, :split] *= (scale / h[left] ** order)[:, None]
-            scaled[:, split:] *= (scale / h[right] ** order)[:, None]
-            parts.append(scaled.ravel())
-        return np.concatenate(parts)[self.keep]
+@lru_cache(maxsize=8)
+def hermite_matrix(p: int) -> np.ndarray:
+    """(2p+2, 2p+2) B with c = B y: the ascending coefficients c of the degree-2p+1 polynomial whose
+    tau-derivatives 0..p at tau = 0 and then at tau = 1 are y. Exact (rational elimination)."""
+    n = 2 * p + 2
+    ends = [[Fraction(factorial(k), factorial(k - r)) if k >= r and (end or k == r) else Fraction(0) for k in range(n)]
+            for end in (0, 1) for r in range(p + 1)]
+    inverse = [[Fraction(int(i == j)) for j in range(n)] for i in range(n)]
+    for col in range(n):  # Gauss-Jordan on [ends | I]
+        pivot = next(i for i in range(col, n) if ends[i][col] != 0)
+        ends[col], ends[pivot] = ends[pivot], ends[col]
+        inverse[col], inverse[pivot] = inverse[pivot], inverse[col]
+        lead = ends[col][col]
+        ends[col] = [v / lead for v in ends[col]]
+        inverse[col] = [v / lead for v in inverse[col]]
+        for i in range(n):
+            if i != col and ends[i][col] != 0:
+                f = ends[i][col]
+                ends[i] = [a - f * b for a, b in zip(ends[i], ends[col])]
+                inverse[i] = [a - f * b for a, b in zip(inverse[i], inverse[col])]
+    out = np.array(inverse, dtype=float)
+    out.flags.writeable = False
+    return out
 
 
 _VALUE, _PARAMETER, _ZERO = 0, 1, 2
-_STRUCTURES: dict = {}
-_STRUCTURE_CACHE_SIZE = 256
-_STRUCTURE_MAX_VARS = 4096  # larger problems are rarely repeated and their rows are cheap relative to the rest
 
 
-class CoefficientSpace:
-    """Linear conditions on the coefficients of a piecewise polynomial with fixed breaks.
+class _Block(NamedTuple):
+    """One vectorized set of conditions, a row per entry of ``left``: d^order/dt^order at (left, tau_left)
+    equals a value (_VALUE), a free parameter (_PARAMETER), or the same at (right, tau_right) (_ZERO)."""
 
-    breaks: (m+1,) times [s]; degrees: (m,) per-segment degree; dof: number of joints (rhs columns).
-    structure: a hashable key naming the sequence of conditions a family adds (e.g. its name, segment count
-    and options); with it, the rows are built once and reused for every problem of that structure.
-    """
+    kind: int
+    left: np.ndarray
+    tau_left: int
+    right: np.ndarray
+    tau_right: int
+    order: int
+    knots: bool  # recorded by through_knots (the knot-state form may satisfy it identically)
 
-    def __init__(self, breaks: np.ndarray, degrees, dof: int, structure=None):
-        self.breaks = np.asarray(breaks, dtype=float)
-        self.h = np.diff(self.breaks)
-        m = self.h.size
+
+class _Layout:
+    """Segment count, degrees and the position of every coefficient in the stacked unknowns."""
+
+    def __init__(self, degrees, m: int):
+        self.m = m
         self.degrees = np.broadcast_to(np.asarray(degrees, dtype=int), (m,)).copy()
+        self.degrees.flags.writeable = False  # shared with every trajectory of a cached structure
         self.width = int(self.degrees.max()) + 1
         self.offsets = np.concatenate([[0], np.cumsum(self.degrees + 1)[:-1]])
         self.n_vars = int((self.degrees + 1).sum())
         self.uniform = bool((self.degrees == self.width - 1).all())
-        self.dof = dof
-        self._key = structure
-        self._structure = _STRUCTURES.get(structure) if structure is not None else None
-        self._blocks: list[dict] = []
-        self._values: list[tuple[np.ndarray, int]] = []
+        self.segments = np.arange(m)
+        self.segments.flags.writeable = False
+        # place of each unknown in the zero-padded (m, width) layout of the coefficients
+        self.slots = np.concatenate([i * self.width + np.arange(d + 1) for i, d in enumerate(self.degrees)]) if not self.uniform else None
 
-    # ----- building conditions -----
-    def _weights(self, segments: np.ndarray, tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    def weights(self, segments: np.ndarray, tau: float, order: int) -> tuple[np.ndarray, np.ndarray]:
         """(k, width) columns and weights of d^order q / dtau^order at tau (0 or 1) of each segment."""
         w = _end_weights(self.width, order, tau)
         if self.uniform:
@@ -149,111 +166,446 @@ class CoefficientSpace:
             w = np.where(_ARANGE[None, : self.width] <= self.degrees[segments][:, None], w[None, :], 0.0)
         return self.offsets[segments][:, None] + _ARANGE[None, : self.width], w
 
+
+class _Structure:
+    """The interval-independent part of a set of conditions: which rows there are, their sparsity and base
+    weights, and how entries and right-hand sides scale with the interval lengths h. Cached per problem
+    structure (family, segment count, options), so a repeated structure skips rebuilding its rows; the
+    plans of the solve paths are built on first use."""
+
+    def __init__(self, layout: _Layout, blocks: list[_Block]):
+        self.layout = layout
+        self.blocks = blocks
+        counts = [b.left.size for b in blocks]
+        self.starts = np.concatenate([[0], np.cumsum(counts)]).astype(int)
+        self.n_rows = int(self.starts[-1])
+        # value_places: where each _VALUE block's values go among all values (an index for a single row)
+        self.value_places, free, at = [], [], 0
+        for b, start, count in zip(blocks, self.starts, counts):
+            if b.kind == _VALUE:
+                self.value_places.append(at if count == 1 else slice(at, at + count))
+                at += count
+            elif b.kind == _PARAMETER:
+                free.append(np.arange(start, start + count))
+        self.free = np.concatenate(free) if free else np.zeros(0, dtype=int)  # the parameter rows, in order
+        self._entries = self._dense = self._knot_states = None
+
+    def _of_values(self, column) -> np.ndarray:
+        """Concatenation over the _VALUE blocks of column(block, its first row)."""
+        parts = [column(b, start) for b, start in zip(self.blocks, self.starts) if b.kind == _VALUE]
+        return np.concatenate(parts) if parts else np.zeros(0, dtype=int)
+
+    @cached_property
+    def value_rows(self) -> np.ndarray:
+        return self._of_values(lambda b, start: np.arange(start, start + b.left.size))
+
+    @cached_property
+    def value_segment(self) -> np.ndarray:
+        return self._of_values(lambda b, start: b.left)
+
+    @cached_property
+    def value_order(self) -> np.ndarray:
+        return self._of_values(lambda b, start: np.full(b.left.size, b.order))
+
+    @cached_property
+    def parameter(self) -> np.ndarray:
+        """(n_rows,) True on the parameter rows."""
+        out = np.zeros(self.n_rows, dtype=bool)
+        out[self.free] = True
+        return out
+
+    # ----- the full coefficient system -----
+    def entries(self):
+        """(rows, cols, base) of every non-zero entry, and (index, side, other, order) of those a
+        continuity row scales: by min(h_left, h_right)^order / h_side^order = min(1, h_other/h_side)^order."""
+        if self._entries is None:
+            layout = self.layout
+            rows, cols, base, side, other, order = [], [], [], [], [], []
+            for b, start in zip(self.blocks, self.starts):
+                k = b.left.size
+                cl, wl = layout.weights(b.left, b.tau_left, b.order)
+                if b.kind == _ZERO:
+                    cr, wr = layout.weights(b.right, b.tau_right, b.order)
+                    c, w = np.concatenate([cl, cr], axis=1), np.concatenate([wl, -wr], axis=1)
+                    s = np.repeat(np.stack([b.left, b.right], axis=1), layout.width, axis=1)
+                    o = np.repeat(np.stack([b.right, b.left], axis=1), layout.width, axis=1)
+                else:
+                    c, w = cl, wl
+                    s = o = np.repeat(b.left[:, None], layout.width, axis=1)
+                rows.append(np.repeat(np.arange(start, start + k), c.shape[1]))
+                cols.append(c.ravel())
+                base.append(w.ravel())
+                side.append(s.ravel())
+                other.append(o.ravel())
+                order.append(np.full(w.size, b.order if b.kind == _ZERO else 0))
+            rows, cols, base, side, other, order = map(np.concatenate, (rows, cols, base, side, other, order))
+            keep = base != 0
+            rows, cols, base, side, other, order = rows[keep], cols[keep], base[keep], side[keep], other[keep], order[keep]
+            scaled = np.flatnonzero((order > 0) & (side != other))  # a row matching a segment with itself needs none
+            self._entries = (rows, cols, base, (scaled, side[scaled], other[scaled], order[scaled]))
+        return self._entries
+
+    def matrix_entries(self, h: np.ndarray) -> np.ndarray:
+        """Entry values (in the order of entries()) for intervals h."""
+        _, _, base, (index, side, other, order) = self.entries()
+        values = base.copy()
+        values[index] *= np.minimum(h[other] / h[side], 1.0) ** order
+        return values
+
+    def dense(self):
+        """Plan of the dense path. Its unknowns are the zero-padded (m, width) coefficients, a padding
+        coefficient fixed to 0 by a row of its own; its rows come in the order value rows, parameter rows,
+        then the rest, so the right-hand side is [values * h^order; identity; 0]. The matrix is stored
+        column-major as a flat template of the entries that do not depend on h, with the flat places,
+        base weights and scaling of those that do."""
+        if self._dense is None:
+            layout = self.layout
+            rows, cols, base, (index, side, other, order) = self.entries()
+            rank = np.empty(self.n_rows, dtype=int)
+            first = np.concatenate([self.value_rows, self.free])
+            rank[np.concatenate([first, np.setdiff1d(np.arange(self.n_rows), first)])] = np.arange(self.n_rows)
+            rows = rank[rows]
+            n = layout.m * layout.width
+            fixed = np.ones(base.size, dtype=bool)
+            fixed[index] = False
+            if not layout.uniform:
+                cols = layout.slots[cols]
+                padding = np.setdiff1d(np.arange(n), layout.slots)
+                rows = np.concatenate([rows, self.n_rows + np.arange(padding.size)])
+                cols = np.concatenate([cols, padding])
+                base = np.concatenate([base, np.ones(padding.size)])
+                fixed = np.concatenate([fixed, np.ones(padding.size, dtype=bool)])
+            flat = cols * n + rows  # column-major: the matrix goes to LAPACK without a copy
+            template = np.zeros(n * n)
+            np.add.at(template, flat[fixed], base[fixed])  # sums the entries of a segment matched with itself
+            self._dense = (n, template, flat[index], base[index], side, other, order)
+        return self._dense
+
+    # ----- the knot-state form -----
+    def knot_states(self) -> "_KnotStates | None":
+        """Plan of the knot-state path, or None where it does not apply (not a spline through its knots of
+        uniform odd degree 2p+1 with continuity of orders 1..p)."""
+        if self._knot_states is None:
+            layout = self.layout
+            p = (layout.width - 2) // 2
+            continuity = {b.order for b in self.blocks if b.knots and b.kind == _ZERO}
+            positions = [b for b in self.blocks if b.knots and b.kind == _VALUE]
+            eligible = layout.uniform and layout.width % 2 == 0 and p >= 1 and len(positions) == 2 and continuity >= set(range(1, p + 1))
+            self._knot_states = _KnotStates(self, p) if eligible else False
+        return self._knot_states or None
+
+
+def _run(index: np.ndarray):
+    """A slice for a contiguous increasing run of indices (a view, not a copy, when indexing), else the indices."""
+    if index.size and index[-1] - index[0] == index.size - 1 and (index.size == 1 or bool((np.diff(index) == 1).all())):
+        return slice(int(index[0]), int(index[-1]) + 1)
+    return index
+
+
+class _KnotStates:
+    """The knot-state (Hermite) form of a spline of degree d = 2p+1 through its knots.
+
+    Unknowns: u[k, r-1] = w_k^r q^(r)(t_k) for r = 1..p at every knot k, with w_k the shorter interval next to
+    knot k (a derivative in that interval's normalized time). Segment i's tau-derivatives of order r at its
+    ends are (h_i / w_i)^r u[i, r-1] and (h_i / w_(i+1))^r u[i+1, r-1] (its knot positions for r = 0), so
+    its coefficients are hermite_matrix(p) times those. Rows: every condition not met identically, over u,
+    the knot positions' share moved to the right-hand side, each row divided by its largest entry. Rows are
+    sorted by the knot they sit at, which leaves a narrow band unless a row wraps around (periodic ends).
+    Arrays are handled one (end, order) component at a time: 1-D operations, no tiny trailing axes."""
+
+    def __init__(self, structure: _Structure, p: int):
+        layout = structure.layout
+        self.p, self.n = p, (layout.m + 1) * p
+        self.hermite = hermite_matrix(p)
+        kept, knot_of_row, at, value_index = [], [], 0, -1
+        for b in structure.blocks:
+            value_index += b.kind == _VALUE
+            if not (b.knots and b.order <= p):  # positions and continuity up to order p are met identically
+                kept.append((b, at, value_index))
+                knot_of_row.append(b.left + b.tau_left)
+                at += b.left.size
+        if at != self.n:
+            raise SolverFailure(f"internal: {at} knot-state conditions for {self.n} knot states")
+        rank = np.empty(self.n, dtype=int)
+        rank[np.argsort(np.concatenate(knot_of_row), kind="stable")] = np.arange(self.n)
+        self.blocks = []  # (block, its rows, index among the values, sides); a side: (segments, segments + 1, other, weights)
+        entry_rows, entry_cols = [], []  # per component (block, side, end, order r >= 1), in solve()'s order
+        for b, start, value_index in kept:
+            rows = rank[start : start + b.left.size]
+            sides = [(b.left, b.right if b.kind == _ZERO else None, _end_weights(layout.width, b.order, b.tau_left))]
+            if b.kind == _ZERO:
+                sides.append((b.right, b.left, -_end_weights(layout.width, b.order, b.tau_right)))
+            plan = []
+            for segments, other, weights in sides:
+                plan.append((_run(segments), _run(segments + 1), None if other is None else _run(other), (weights @ self.hermite).reshape(2, p + 1)))
+                for end in (0, 1):
+                    for r in range(1, p + 1):
+                        entry_rows.append(rows)
+                        entry_cols.append((segments + end) * p + r - 1)
+            self.blocks.append((b, _run(rows), value_index, plan))
+        rows, cols = np.concatenate(entry_rows), np.concatenate(entry_cols)
+        self.lower, self.upper = max(0, int(np.max(rows - cols))), max(0, int(np.max(cols - rows)))
+        self.banded = self.lower + self.upper < BAND_LIMIT
+        if self.banded:
+            self.band_index = (self.upper + rows - cols) * self.n + cols
+        else:
+            self.rows, self.cols = rows, cols
+
+    def solve(self, h: np.ndarray, knots: np.ndarray, values: list, free: int) -> tuple[np.ndarray, str]:
+        """(m, dof + free, 2p+2) coefficients of X0 and N from the knot positions (m+1, dof) and the values of
+        the _VALUE blocks; backend name. Works on joints-major arrays (dof, ...), whose rows are long."""
+        p, n = self.p, self.n
+        m, dof = h.size, knots.shape[1]
+        columns = dof + free
+        scale = np.empty(m + 1)  # w_k: the shorter interval next to each knot
+        scale[0], scale[-1] = h[0], h[-1]
+        np.minimum(h[:-1], h[1:], out=scale[1:-1])
+        ratio = [h / scale[:-1], h / scale[1:]]  # h_i / w of segment i's start and end knots
+        powers = [[None, r] + [r**k for k in range(2, p + 1)] for r in ratio]  # powers[end][order] (order >= 1)
+        positions = np.zeros((columns, m + 1))  # the knot positions as X0's share of the states; 0 in N's
+        positions[:dof] = knots.T
+        right = np.zeros((columns, n))  # transposed: the right-hand sides are its rows
+        entries = []
+        parameter = 0
+        for b, rows, value_index, plan in self.blocks:
+            components, known = [], 0.0
+            for segments, following, other, weights in plan:
+                factor = None if other is None else np.minimum(h[other] / h[segments], 1.0) ** b.order  # continuity rows
+                for end, at in ((0, segments), (1, following)):
+                    for r in range(1, p + 1):
+                        c = weights[end, r] * powers[end][r][segments]
+                        components.append(c if factor is None else c * factor)
+                    position = weights[end, 0] if factor is None else weights[end, 0] * factor
+                    known = known + positions[:dof, at] * position
+            largest = np.abs(components[0])  # each row divided by its largest entry: O(1) rows, good LU pivots
+            for c in components[1:]:
+                np.maximum(largest, np.abs(c), out=largest)
+            inverse = 1.0 / np.where(largest > 0, largest, 1.0)
+            entries += [c * inverse for c in components]
+            given = -known
+            if b.kind == _VALUE:
+                value = np.asarray(values[value_index], dtype=float)
+                given = given + (value.T if value.ndim == 2 else value[..., None]) * h[b.left] ** b.order
+            elif b.kind == _PARAMETER:
+                right[dof + parameter + np.arange(b.left.size), np.arange(n)[rows]] = inverse
+                parameter += b.left.size
+            right[:dof, rows] = given * inverse
+        entries = np.concatenate(entries)
+        if self.banded:
+            lower, upper = self.lower, self.upper
+            band = np.bincount(self.band_index, entries, (lower + upper + 1) * n).reshape(lower + upper + 1, n)
+            ones = np.ones(columns)
+            summed, largest = ones @ right, np.abs(right).max()  # for the residual check: right is overwritten
+            try:
+                states = solve_banded((lower, upper), band, right.T, overwrite_b=True, check_finite=False)
+            except np.linalg.LinAlgError:
+                raise SolverFailure(SINGULAR) from None
+            _check_residual(_banded_residual(band, lower, upper, states @ ones, summed), largest, columns)
+            backend = "knot-states-banded-lu"
+        else:
+            states, backend = _sparse_solve(n, self.rows, self.cols, entries, right.T), "knot-states-sparse-lu"
+        # each segment's end tau-derivatives (columns, m), then its coefficients, one power of tau at a time
+        states = states.T.reshape(columns, m + 1, p)
+        ends = []
+        for end, at in ((0, slice(0, m)), (1, slice(1, m + 1))):
+            ends.append(positions[:, at])
+            ends += [states[:, at, r - 1] * powers[end][r] for r in range(1, p + 1)]
+        coefficients = np.empty((m, columns, 2 * p + 2))
+        total, term = np.empty((columns, m)), np.empty((columns, m))
+        for k, weights in enumerate(self.hermite):
+            used = np.flatnonzero(weights)
+            if used.size == 1 and weights[used[0]] == 1.0:
+                coefficients[:, :, k] = ends[used[0]].T
+                continue
+            np.multiply(ends[used[0]], weights[used[0]], out=total)
+            for j in used[1:]:
+                total += np.multiply(ends[j], weights[j], out=term)
+            coefficients[:, :, k] = total.T
+        return coefficients, backend
+
+
+_STRUCTURES: dict = {}
+_STRUCTURE_CACHE_SIZE = 256
+_STRUCTURE_MAX_VARS = 4096  # larger problems are rarely repeated and their rows are cheap relative to the rest
+
+
+class CoefficientSpace:
+    """Linear conditions on the coefficients of a piecewise polynomial with fixed breaks.
+
+    breaks: (m+1,) times [s]; degrees: (m,) per-segment degree, or one for all; dof: number of joints (rhs
+    columns). structure: a hashable key naming the sequence of conditions a family adds (e.g. its name,
+    segment count and options); with it, the rows are built once and reused for every problem of that
+    structure, and the calls that add conditions only record their values.
+    """
+
+    def __init__(self, breaks: np.ndarray, degrees, dof: int, structure=None):
+        self.breaks = np.asarray(breaks, dtype=float)
+        self.h = self.breaks[1:] - self.breaks[:-1]
+        self._structure = _STRUCTURES.get(structure) if structure is not None else None
+        layout = self._structure.layout if self._structure is not None else _Layout(degrees, self.h.size)
+        self._layout = layout
+        self.degrees, self.width, self.offsets, self.n_vars, self.uniform = layout.degrees, layout.width, layout.offsets, layout.n_vars, layout.uniform
+        self.dof = dof
+        self._key = structure
+        self._blocks: list[_Block] = []
+        self._values: list = []
+        self._knots = None
+
+    # ----- building conditions -----
     def condition(self, segments, tau: float, order: int, values=None) -> None:
-        """d^order q / dt^order at (segment, tau) equals values (k, dof) or (dof,); None: a free parameter.
+        """d^order q / dt^order at (segment, tau) equals values: (k, dof), (dof,) or a number for every joint
+        (array-like); None: a free parameter.
 
         The row is multiplied by h^order, which keeps every entry O(1) in normalized time."""
-        segments = np.atleast_1d(np.asarray(segments, dtype=int))
         if values is not None:
-            self._values.append((np.asarray(values, dtype=float), segments.size))
+            self._values.append(values)
         if self._structure is None:
-            cols, w = self._weights(segments, tau, order)
-            kind = _PARAMETER if values is None else _VALUE
-            self._blocks.append({"cols": cols, "base": w, "left": segments, "right": segments, "order": order, "kind": kind, "count": segments.size, "split": self.width})
+            segments = np.atleast_1d(np.asarray(segments, dtype=int))
+            self._blocks.append(_Block(_PARAMETER if values is None else _VALUE, segments, tau, segments, tau, order, False))
 
     def match(self, left, tau_left: float, right, tau_right: float, order: int) -> None:
         """d^order q / dt^order equal at (left, tau_left) and (right, tau_right): continuity or wrap-around.
 
         The row is multiplied by min(h_left, h_right)^order."""
-        if self._structure is not None:
-            return
-        left = np.atleast_1d(np.asarray(left, dtype=int))
-        right = np.atleast_1d(np.asarray(right, dtype=int))
-        cl, wl = self._weights(left, tau_left, order)
-        cr, wr = self._weights(right, tau_right, order)
-        self._blocks.append(
-            {"cols": np.concatenate([cl, cr], axis=1), "base": np.concatenate([wl, -wr], axis=1),
-             "left": left, "right": right, "order": order, "kind": _ZERO, "count": left.size, "split": self.width}
-        )
+        if self._structure is None:
+            left = np.atleast_1d(np.asarray(left, dtype=int))
+            right = np.atleast_1d(np.asarray(right, dtype=int))
+            self._blocks.append(_Block(_ZERO, left, tau_left, right, tau_right, order, False))
+
+    def through_knots(self, positions: np.ndarray, continuity: int) -> None:
+        """A spline through its knots: every segment starts and ends at the positions (m+1, dof) of its
+        knots, and derivatives 1..continuity are continuous at the interior knots.
+
+        The same rows as condition(segments, 0, 0, positions[:-1]), condition(segments, 1, 0, positions[1:])
+        and match(segments[:-1], 1, segments[1:], 0, r) for r = 1..continuity, marked so that, for uniform
+        odd degree 2p+1 and continuity >= p, the knot-state path can satisfy them identically."""
+        self._knots = positions
+        self._values += (positions[:-1], positions[1:])
+        if self._structure is None:
+            segments = self._layout.segments
+            self._blocks += [_Block(_VALUE, segments, 0, segments, 0, 0, True), _Block(_VALUE, segments, 1, segments, 1, 0, True)]
+            self._blocks += [_Block(_ZERO, segments[:-1], 1, segments[1:], 0, r, True) for r in range(1, continuity + 1)]
 
     # ----- solving -----
-    def _assemble(self):
+    def _structure_of_conditions(self) -> _Structure:
         structure = self._structure
         if structure is None:
-            structure = _Structure(self._blocks, self.n_vars)
+            structure = self._structure = _Structure(self._layout, self._blocks)
             if self._key is not None and self.n_vars <= _STRUCTURE_MAX_VARS:
                 if len(_STRUCTURES) >= _STRUCTURE_CACHE_SIZE:
                     _STRUCTURES.pop(next(iter(_STRUCTURES)))
                 _STRUCTURES[self._key] = structure
-        vals = structure.matrix_entries(self.h)
-        rhs = np.zeros((structure.n_rows, self.dof))
+        return structure
+
+    def _right_hand_sides(self, structure: _Structure) -> np.ndarray:
+        """(n_rows, dof + free): the values, scaled by h^order, then a unit column per free parameter."""
+        right = np.zeros((structure.n_rows, self.dof + structure.free.size))
         if self._values:
             values = np.empty((structure.value_rows.size, self.dof))
-            at = 0
-            for v, count in self._values:  # each block: (count, dof) or (dof,), broadcast by assignment
-                values[at : at + count] = v
-                at += count
-            rhs[structure.value_rows] = values * (self.h[structure.value_segment] ** structure.value_order)[:, None]
-        return structure.n_rows, structure.rows, structure.cols, vals, rhs, structure.parameter
+            for place, v in zip(structure.value_places, self._values):  # (count, dof), (dof,) or a number: broadcast
+                values[place] = v
+            right[structure.value_rows, : self.dof] = values * (self.h[structure.value_segment] ** structure.value_order)[:, None]
+        if structure.free.size:
+            right[structure.free, self.dof + np.arange(structure.free.size)] = 1.0
+        return right
+
+    def _assemble(self):
+        """The full coefficient system: n_rows, entry rows, cols, values, right-hand sides, parameter rows."""
+        structure = self._structure_of_conditions()
+        rows, cols, _, _ = structure.entries()
+        return structure.n_rows, rows, cols, structure.matrix_entries(self.h), self._right_hand_sides(structure)[:, : self.dof], structure.parameter
+
+    def _solution(self) -> tuple[np.ndarray, str, int]:
+        """Coefficients (m, dof + free, width), zero-padded, of X0 (the first dof columns) and N; backend; free."""
+        structure = self._structure_of_conditions()
+        if structure.n_rows != self.n_vars:
+            raise SolverFailure(f"internal: {structure.n_rows} conditions for {self.n_vars} coefficients")
+        if len(self._values) != len(structure.value_places):  # a family that broke its structure key
+            raise SolverFailure(f"internal: {len(self._values)} values for the {len(structure.value_places)} of structure {self._key!r}")
+        free = structure.free.size
+        if self.n_vars > DENSE_LIMIT and KNOT_STATES and structure.knot_states() is not None:
+            coefficients, backend = structure.knot_states().solve(self.h, self._knots, self._values, free)
+            return coefficients, backend, free
+        if self.n_vars <= DENSE_LIMIT:
+            return self._dense_solve(structure), "dense-lu", free
+        rows, cols, _, _ = structure.entries()
+        x, backend = _solve_large(structure.n_rows, rows, cols, structure.matrix_entries(self.h), self._right_hand_sides(structure))
+        return self._padded(x), backend, free
+
+    def _dense_solve(self, structure: _Structure) -> np.ndarray:
+        """(m, dof + free, width) coefficients through LAPACK gesv on the dense plan of the structure."""
+        n, template, index, base, side, other, order = structure.dense()
+        h, dof, free, count = self.h, self.dof, structure.free.size, structure.value_rows.size
+        matrix = template.copy()
+        if index.size:
+            matrix[index] = base * np.minimum(h[other] / h[side], 1.0) ** order
+        matrix = matrix.reshape(n, n).T  # the column-major matrix
+        right = np.zeros((n, dof + free))
+        values = right[:count, :dof]
+        for place, v in zip(structure.value_places, self._values):  # (count, dof), (dof,) or a number: broadcast
+            values[place] = v
+        values *= (h[structure.value_segment] ** structure.value_order)[:, None]
+        if free:
+            right[count + np.arange(free), dof + np.arange(free)] = 1.0
+        _, _, x, info = dgesv(matrix, right)
+        if info > 0:
+            raise SolverFailure(SINGULAR)
+        _check_residual(matrix @ x - right, np.abs(right).max())
+        return x.T.reshape(dof + free, self._layout.m, self.width).transpose(1, 0, 2)
+
+    def _padded(self, x: np.ndarray) -> np.ndarray:
+        """(m, columns, width) zero-padded coefficients from stacked unknowns x (n_vars, columns)."""
+        layout = self._layout
+        if layout.uniform:
+            return x.T.reshape(x.shape[1], layout.m, layout.width).transpose(1, 0, 2)
+        padded = np.zeros((x.shape[1], layout.m * layout.width))
+        padded[:, layout.slots] = x.T
+        return padded.reshape(x.shape[1], layout.m, layout.width).transpose(1, 0, 2)
+
+    def _stacked(self, coefficients: np.ndarray) -> np.ndarray:
+        """(n_vars, columns) stacked unknowns from (m, columns, width) zero-padded coefficients."""
+        layout = self._layout
+        x = coefficients.transpose(0, 2, 1).reshape(layout.m * layout.width, coefficients.shape[1])
+        return x if layout.uniform else x[layout.slots]
 
     def basis(self) -> tuple[np.ndarray, np.ndarray, str]:
         """Null-space form of the conditions: X0 (n_vars, dof), N (n_vars, f) with x = X0 + N z; backend."""
-        n_rows, rows, cols, vals, rhs, parameter = self._assemble()
-        if n_rows != self.n_vars:
-            raise SolverFailure(f"internal: {n_rows} conditions for {self.n_vars} coefficients")
-        free = np.flatnonzero(parameter)
-        if free.size:
-            unit = np.zeros((n_rows, free.size))
-            unit[free, np.arange(free.size)] = 1.0
-            right = np.concatenate([rhs, unit], axis=1)
-        else:
-            right = rhs
-        if self.n_vars <= DENSE_LIMIT:
-            matrix = np.bincount(rows * n_rows + cols, vals, n_rows * n_rows).reshape(n_rows, n_rows)
-            try:
-                solution = np.linalg.solve(matrix, right)
-            except np.linalg.LinAlgError:
-                raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
-            residual = matrix @ solution - right
-            backend = "dense-lu"
-        else:
-            solution, residual, backend = _solve_large(n_rows, rows, cols, vals, right)
-        scale = max(1.0, float(np.max(np.abs(right)))) * (right.shape[1] if residual.ndim == 1 else 1)  # 1-D: summed columns
-        if not np.all(np.isfinite(solution)) or np.max(np.abs(residual), initial=0.0) > 1e-6 * scale:
-            raise SolverFailure("the conditions are numerically singular for these times (check the knot spacing)")
-        return solution[:, : self.dof], solution[:, self.dof :], backend
+        coefficients, backend, _ = self._solution()
+        x = self._stacked(coefficients)
+        return x[:, : self.dof], x[:, self.dof :], backend
 
     def cost_matrix(self, order: int) -> sparse.csr_matrix:
         """Block-diagonal H with sum_i int (d^order q_i/dt^order)^2 dt = x^T H x."""
         blocks = [gram(int(d), order) * h ** (1 - 2 * order) for d, h in zip(self.degrees, self.h)]
         return sparse.block_diag(blocks, format="csr")
 
+    def _cost_times(self, x: np.ndarray, order: int) -> np.ndarray:
+        """H @ x for the cost matrix H of cost_matrix(order), x (n_vars, columns)."""
+        if not self.uniform:
+            return self.cost_matrix(order) @ x
+        m, width = self.h.size, self.width
+        blocks = x.reshape(m, width, x.shape[1])
+        return (np.einsum("kl,mlc->mkc", gram(width - 1, order), blocks) * (self.h ** (1 - 2 * order))[:, None, None]).reshape(x.shape)
+
     def trajectory(self, x: np.ndarray) -> PiecewisePolynomial:
         """PiecewisePolynomial from the stacked coefficients x (n_vars, dof)."""
-        m = self.h.size
-        if self.uniform:
-            coefficients = x.reshape(m, self.width, self.dof).transpose(0, 2, 1).copy()
-            return PiecewisePolynomial(self.breaks, coefficients, self.degrees)
-        coefficients = np.zeros((m, self.dof, self.width))
-        k = np.arange(self.width)
-        index = self.offsets[:, None] + np.minimum(k[None, :], self.degrees[:, None])
-        values = x[index]  # (m, width, dof)
-        values = np.where((k[None, :] <= self.degrees[:, None])[:, :, None], values, 0.0)
-        coefficients[:] = values.transpose(0, 2, 1)
-        return PiecewisePolynomial(self.breaks, coefficients, self.degrees)
+        return PiecewisePolynomial(self.breaks, self._padded(x).copy(), None if self.uniform else self.degrees)
 
     def solve(self, cost_order: int) -> tuple[PiecewisePolynomial, dict]:
         """Equality-constrained QP: min sum int (q^(cost_order))^2 dt over the conditions."""
         started = time.perf_counter()
-        x0, null, backend = self.basis()
-        if null.shape[1]:
-            x0 = x0 + null @ self._reduced_minimizer(x0, null, cost_order)
+        coefficients, backend, free = self._solution()
+        if free:
+            x = self._stacked(coefficients)
+            x0, null = x[:, : self.dof], x[:, self.dof :]
+            trajectory = self.trajectory(x0 + null @ self._reduced_minimizer(x0, null, cost_order))
             backend += "+reduced-kkt"
-        return self.trajectory(x0), {"backend": backend, "solve_time_s": time.perf_counter() - started}
+        else:
+            trajectory = PiecewisePolynomial(self.breaks, np.ascontiguousarray(coefficients), None if self.uniform else self.degrees)
+        return trajectory, {"backend": backend, "solve_time_s": time.perf_counter() - started}
 
     def _reduced_minimizer(self, x0: np.ndarray, null: np.ndarray, cost_order: int) -> np.ndarray:
-        h = self.cost_matrix(cost_order)
-        hn = h @ null
+        hn = self._cost_times(null, cost_order)
         reduced = null.T @ hn
         linear = hn.T @ x0
         if np.linalg.cond(reduced) > 1e12:
@@ -275,8 +627,7 @@ class CoefficientSpace:
             trajectory = self.trajectory(x0)
             _raise_if_violated(trajectory, limits, "the knots and boundary values leave no freedom, and")
             return trajectory, {"backend": basis_backend, "solve_time_s": time.perf_counter() - started}
-        h = self.cost_matrix(cost_order)
-        hn = h @ null
+        hn = self._cost_times(null, cost_order)
         reduced = null.T @ hn
         reduced = 0.5 * (reduced + reduced.T)
         linear = hn.T @ x0  # (f, dof)
@@ -327,9 +678,38 @@ class CoefficientSpace:
         return sparse.vstack(blocks, format="csr"), orders
 
 
+def _check_residual(residual: np.ndarray, right_max: float, columns: int = 1) -> None:
+    """Raise SolverFailure when a residual exceeds RESIDUAL_TOLERANCE of the largest right-hand side
+    (right_max; times the column count for the residual of summed columns). A non-finite one fails too."""
+    if not (np.abs(residual).max() <= RESIDUAL_TOLERANCE * max(1.0, right_max) * columns):  # NaN compares False
+        raise SolverFailure(NUMERICALLY_SINGULAR)
+
+
+def _banded_residual(band: np.ndarray, lower: int, upper: int, x: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """Residual of one system (x and right (n,), e.g. summed columns: a near-singular system shows in any
+    combination of right-hand sides, and this costs one column instead of all), a diagonal at a time."""
+    n = band.shape[1]
+    residual = -right
+    for offset in range(-lower, upper + 1):
+        lo, hi = max(0, -offset), n - max(0, offset)
+        residual[lo:hi] += band[upper - offset, lo + offset : hi + offset] * x[lo + offset : hi + offset]
+    return residual
+
+
+def _sparse_solve(n: int, rows, cols, vals, right) -> np.ndarray:
+    """SuperLU on the (n, n) matrix with entries (rows, cols, vals), duplicates summed; residual checked."""
+    matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n, n))
+    try:
+        solution = sparse_linalg.splu(matrix).solve(right)
+    except RuntimeError:
+        raise SolverFailure(SINGULAR) from None
+    _check_residual(matrix @ solution - right, np.abs(right).max())
+    return solution
+
+
 def _solve_large(n: int, rows, cols, vals, right):
-    """Square sparse solve. Rows are sorted by their first column; when that leaves a narrow band
-    (every family but periodic ends), LAPACK's banded LU (gbsv) solves it, else SuperLU."""
+    """Square sparse solve of the full coefficient system. Rows are sorted by their first column; when that
+    leaves a narrow band (every family but periodic ends), LAPACK's banded LU (gbsv) solves it, else SuperLU."""
     starts = np.flatnonzero(np.r_[True, rows[1:] != rows[:-1]])
     first = np.minimum.reduceat(cols, starts)
     order = np.argsort(first, kind="stable")
@@ -337,30 +717,18 @@ def _solve_large(n: int, rows, cols, vals, right):
     new_row[order] = np.arange(n)
     r = new_row[rows]
     lower, upper = int(np.max(r - cols)), int(np.max(cols - r))
-    if lower >= 0 and upper >= 0 and lower + upper < 64:
+    if lower >= 0 and upper >= 0 and lower + upper < BAND_LIMIT:
         banded = np.zeros((lower + upper + 1, n))
         banded[upper + r - cols, cols] = vals
         permuted = right[order]
         try:
             solution = solve_banded((lower, upper), banded, permuted, check_finite=False)
         except np.linalg.LinAlgError:
-            raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
-        # residual of the summed columns, one diagonal of the band at a time: a near-singular system shows
-        # in any combination of right-hand sides, and this costs one column instead of all
-        combined = solution.sum(axis=1)
-        residual = -permuted.sum(axis=1)
-        for offset in range(-lower, upper + 1):
-            lo, hi = max(0, -offset), n - max(0, offset)
-            residual[lo:hi] += banded[upper - offset, lo + offset : hi + offset] * combined[lo + offset : hi + offset]
-        return solution, residual, "banded-lu"
-    else:
-        matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n, n))
-        try:
-            solution = sparse_linalg.splu(matrix).solve(right)
-        except RuntimeError:
-            raise SolverFailure("the conditions are singular: no unique motion satisfies them") from None
-        residual = sparse.csr_matrix((vals, (rows, cols)), shape=(n, n)) @ solution - right
-        return solution, residual, "sparse-lu"
+            raise SolverFailure(SINGULAR) from None
+        ones = np.ones(right.shape[1])
+        _check_residual(_banded_residual(banded, lower, upper, solution @ ones, permuted @ ones), np.abs(permuted).max(), right.shape[1])
+        return solution, "banded-lu"
+    return _sparse_solve(n, rows, cols, vals, right), "sparse-lu"
 
 
 def _raise_if_violated(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray], prefix: str) -> None:

@@ -70,6 +70,12 @@ def joint_rows(field: str, entries: list) -> np.ndarray:
     return np.asarray(entries, dtype=float)
 
 
+def check_joint_count(field: str, value: Any, dof: int) -> None:
+    """A joint-valued field must be a number or a list of dof numbers."""
+    if isinstance(value, list) and len(value) != dof:
+        raise _fail("joint_count", f"{field} has {len(value)} joint values but the problem has {dof} joints")
+
+
 def broadcast(field: str, value: Any, dof: int) -> np.ndarray:
     """A joint-valued field as a (dof,) array: a number applies to every joint, a list needs dof entries."""
     if isinstance(value, list):
@@ -80,22 +86,21 @@ def broadcast(field: str, value: Any, dof: int) -> np.ndarray:
 
 
 def check_times(times: list[float]) -> np.ndarray:
-    t = np.asarray(times, dtype=float)
-    steps = np.diff(t)
-    bad = np.flatnonzero(steps <= 0)
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise _fail("times_order", f"times must be strictly increasing: times[{i}]={float(t[i])!r} <= times[{i - 1}]={float(t[i - 1])!r}")
-    duration = t[-1] - t[0]
-    tiny = np.flatnonzero(steps < CAPS.min_interval_fraction * duration)
-    if tiny.size:
-        i = int(tiny[0]) + 1
+    """Times as an (N,) array, strictly increasing, no interval below min_interval_fraction of the duration."""
+    steps = [b - a for a, b in zip(times, times[1:])]
+    duration = times[-1] - times[0]
+    shortest = CAPS.min_interval_fraction * duration
+    if steps and not (min(steps) > 0 and min(steps) >= shortest):
+        i = next((i for i, step in enumerate(steps) if step <= 0), None)
+        if i is not None:
+            raise _fail("times_order", f"times must be strictly increasing: times[{i + 1}]={float(times[i + 1])!r} <= times[{i}]={float(times[i])!r}")
+        i = next(i for i, step in enumerate(steps) if step < shortest)
         raise _fail(
             "times_spacing",
-            f"times[{i}]-times[{i - 1}]={float(steps[i - 1])!r} is too close: every interval must be at least "
+            f"times[{i + 1}]-times[{i}]={float(steps[i])!r} is too close: every interval must be at least "
             f"{CAPS.min_interval_fraction:g} of the duration {float(duration)!r}",
         )
-    return t
+    return np.array(times, dtype=float)
 
 
 class Limits(BaseModel):
@@ -136,53 +141,56 @@ class _Problem(BaseModel):
     _positions: np.ndarray = PrivateAttr()
     _limits: dict = PrivateAttr(default_factory=dict)
 
-    # --- normalized views, valid after validation ---
+    # --- normalized views, valid after validation (read from the private dict directly: pydantic's
+    # attribute fallback for private attributes costs ~1.5 us per access, on the request's hot path) ---
     @property
     def knot_times(self) -> np.ndarray:
         """(N,) knot times [s]."""
-        return self._times
+        return self.__pydantic_private__["_times"]
 
     @property
     def knot_positions(self) -> np.ndarray:
         """(N, dof) knot positions."""
-        return self._positions
+        return self.__pydantic_private__["_positions"]
 
     @property
     def dof(self) -> int:
-        return self._positions.shape[1]
+        return self.__pydantic_private__["_positions"].shape[1]
 
     @property
     def limit_arrays(self) -> dict[str, np.ndarray]:
         """{quantity: (dof,) limit} for the limits given."""
-        return self._limits
+        return self.__pydantic_private__["_limits"]
 
     @property
     def scaling_mode(self) -> str:
         if self.time_scaling is not None:
             return self.time_scaling
-        return "report" if self._limits else "none"
+        return "report" if self.__pydantic_private__["_limits"] else "none"
 
     def _finish(self, times: list[float], positions: list) -> None:
         """Common cross-field checks; families call this from their validators."""
-        self._times = check_times(times)
+        private = self.__pydantic_private__  # plain dict: pydantic's private __setattr__ costs ~1 us a field
+        private["_times"] = check_times(times)
         if len(positions) != len(times):
             raise _fail("count", f"positions has {len(positions)} entries but times has {len(times)}; give one position per time")
-        self._positions = joint_rows("positions", positions)
-        n, dof = self._positions.shape
+        private["_positions"] = joint_rows("positions", positions)
+        n, dof = private["_positions"].shape
         if n * dof > CAPS.max_knots_x_joints:
             raise _fail("cap", f"knots x joints = {n}x{dof} = {n * dof} is above the cap {CAPS.max_knots_x_joints}")
         if self.samples is not None and self.sample_period is not None:
             raise _fail("samples", "give samples or sample_period, not both")
         if self.samples is not None and self.samples * dof > CAPS.max_sample_values:
             raise _fail("cap", f"samples x joints = {self.samples}x{dof} is above the cap {CAPS.max_sample_values}")
+        limits = private["_limits"]
         if self.limits is not None:
             for q in QUANTITIES:
                 value = getattr(self.limits, q)
                 if value is not None:
-                    self._limits[q] = broadcast(f"limits.{q}", value, dof)
+                    limits[q] = broadcast(f"limits.{q}", value, dof)
         if self.joint_names is not None and len(self.joint_names) != dof:
             raise _fail("joint_count", f"joint_names has {len(self.joint_names)} names but the problem has {dof} joints")
-        if self.time_scaling in ("report", "apply") and not self._limits:
+        if self.time_scaling in ("report", "apply") and not limits:
             raise _fail("time_scaling", f"time_scaling '{self.time_scaling}' needs limits (velocity, acceleration or jerk)")
 
     def value_or_free(self, field: str, dof: int) -> np.ndarray | None:
@@ -206,7 +214,7 @@ class FourThreeFourProblem(_Problem):
     def _validate(self):
         self._finish(self.times, self.positions)
         for f in ("start_velocity", "start_acceleration", "end_velocity", "end_acceleration"):
-            broadcast(f, getattr(self, f), self.dof)
+            check_joint_count(f, getattr(self, f), self.dof)
         return self
 
 
@@ -227,12 +235,12 @@ class CubicSplineProblem(_Problem):
     def _validate(self):
         self._finish(self.times, self.positions)
         for f in ("start_velocity", "end_velocity"):
-            broadcast(f, getattr(self, f), self.dof)
+            check_joint_count(f, getattr(self, f), self.dof)
         if self.boundary != "clamped" and ({"start_velocity", "end_velocity"} & self.model_fields_set):
             raise _fail("boundary", f"start_velocity/end_velocity apply to boundary 'clamped' only, not '{self.boundary}'")
         if self.boundary == "periodic":
-            first, last = self._positions[0], self._positions[-1]
-            scale = max(1.0, float(np.max(np.abs(self._positions))))
+            first, last = self.knot_positions[0], self.knot_positions[-1]
+            scale = max(1.0, float(np.max(np.abs(self.knot_positions))))
             bad = np.flatnonzero(np.abs(first - last) > 1e-12 * scale)
             if bad.size:
                 j = int(bad[0])
@@ -267,7 +275,7 @@ class QuinticProblem(_Problem):
         for name in ("start", "goal"):
             state = getattr(self, name)
             for f in ("velocity", "acceleration"):
-                broadcast(f"{name}.{f}", getattr(state, f), self.dof)
+                check_joint_count(f"{name}.{f}", getattr(state, f), self.dof)
         return self
 
 
@@ -325,7 +333,7 @@ class ViaPointsProblem(_Problem):
         if self.degree == 3 and self.minimize == "snap":
             raise _fail("minimize", "minimize 'snap' is identically zero for degree 3; use acceleration or jerk")
         if self.enforce_limits:
-            if not self._limits:
+            if not self.limit_arrays:
                 raise _fail("enforce_limits", "enforce_limits needs limits (velocity, acceleration or jerk)")
             if len(self.times) > CAPS.max_qp_knots:
                 raise _fail("cap", f"enforce_limits accepts at most {CAPS.max_qp_knots} knots, got {len(self.times)}")

@@ -5,6 +5,10 @@ tau = (t - t_i) / h_i in [0, 1]. Normalized time keeps every segment well condit
 unit, and uniform time scaling only moves the breaks. Degrees may differ per segment (4-3-4): shorter
 segments are zero-padded. Modelled on scipy ``PPoly`` (breaks + coefficient array, ``__call__(t, nu)``)
 and Drake ``PiecewisePolynomial`` (``scale_time``).
+
+Internally the derivatives are kept coefficient-first, (order, power, segment, joint), so that Horner
+steps, end values and the closed-form root formulas are whole-array operations over every segment and
+joint at once: a handful of numpy calls for 3 segments or for 70,000.
 """
 from __future__ import annotations
 
@@ -30,11 +34,19 @@ class PiecewisePolynomial:
         m, _, n = self.coefficients.shape
         if self.breaks.shape != (m + 1,):
             raise ValueError(f"breaks must have {m + 1} entries for {m} segments, got {self.breaks.shape}")
-        self.degrees = np.full(m, n - 1) if degrees is None else np.asarray(degrees, dtype=int)
-        self.intervals = np.diff(self.breaks)
+        self._degrees = None if degrees is None else np.asarray(degrees, dtype=int)
+        self.intervals = self.breaks[1:] - self.breaks[:-1]
+        self.start_time, self.end_time = float(self.breaks[0]), float(self.breaks[-1])  # [s]
         self._stack: np.ndarray | None = None
 
     # ----- shape -----
+    @property
+    def degrees(self) -> np.ndarray:
+        """(m,) degree of each segment."""
+        if self._degrees is None:
+            self._degrees = np.full(self.segment_count, self.coefficients.shape[2] - 1)
+        return self._degrees
+
     @property
     def segment_count(self) -> int:
         return self.coefficients.shape[0]
@@ -44,59 +56,75 @@ class PiecewisePolynomial:
         return self.coefficients.shape[1]
 
     @property
-    def start_time(self) -> float:
-        return float(self.breaks[0])
-
-    @property
-    def end_time(self) -> float:
-        return float(self.breaks[-1])
-
-    @property
     def duration(self) -> float:
-        return float(self.breaks[-1] - self.breaks[0])
+        return self.end_time - self.start_time
 
     # ----- derivatives -----
-    def derivative_stack(self) -> np.ndarray:
-        """(n+1, m, dof, n) coefficients in tau of d^r q / dt^r for r = 0..n (units/s^r), zero-padded."""
+    def _powers_first(self) -> np.ndarray:
+        """(n, n, m, dof): [k, r] is the tau^k coefficient of d^r q / dt^r (units/s^r), zero for k > degree - r.
+
+        Power first, so that Horner's steps and the gathers for sampling read contiguous blocks."""
         if self._stack is None:
-            c = self.coefficients
-            m, dof, n = c.shape
-            stack = np.zeros((n + 1, m, dof, n))
-            stack[0] = c
-            inverse_h = (1.0 / self.intervals)[:, None, None]
-            for r in range(1, n):  # d/dt of sum c_k tau^k = sum k c_k tau^(k-1) / h
-                stack[r, :, :, : n - r] = stack[r - 1, :, :, 1 : n - r + 1] * _ramp(n - r) * inverse_h
+            m, dof, n = self.coefficients.shape
+            stack = np.zeros((n, n, m, dof))
+            stack[:, 0] = self.coefficients.transpose(2, 0, 1)
+            if n > 1:  # d/dt of sum c_k tau^k = sum k c_k tau^(k-1) / h
+                inverse_h = np.repeat(1.0 / self.intervals, dof).reshape(m, dof)  # full, not broadcast: numpy's
+                factors = _ramp(n - 1)[:, None, None] * inverse_h  # inner loops then run over m * dof, not dof
+                for r in range(1, n):
+                    np.multiply(stack[1 : n - r + 1, r - 1], factors[: n - r], out=stack[: n - r, r])
             self._stack = stack
         return self._stack
 
+    def derivative_stack(self) -> np.ndarray:
+        """(n, n, m, dof): [r, k] is the tau^k coefficient of d^r q / dt^r (units/s^r), zero for k > degree - r."""
+        return self._powers_first().transpose(1, 0, 2, 3)
+
     def derivative_coefficients(self, order: int) -> np.ndarray:
         """(m, dof, n) coefficients in tau of d^order q / dt^order (units/s^order), zero-padded."""
-        stack = self.derivative_stack()
-        return stack[order] if order < stack.shape[0] else np.zeros_like(self.coefficients)
+        stack = self._powers_first()
+        if order >= stack.shape[0]:
+            return np.zeros_like(self.coefficients)
+        return stack[:, order].transpose(1, 2, 0)
 
     def locate(self, t) -> tuple[np.ndarray, np.ndarray]:
         """Segment index and normalized time tau of each time t (T,). Times outside the breaks raise."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        span = self.duration
-        if t.size and (t.min() < self.breaks[0] - 1e-12 * span or t.max() > self.breaks[-1] + 1e-12 * span):
-            raise ValueError(f"times must lie in [{self.start_time}, {self.end_time}]; no extrapolation")
-        index = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, self.segment_count - 1)
+        t = np.asarray(t, dtype=float).reshape(-1)
+        if t.size:
+            start, end = self.start_time, self.end_time
+            slack = 1e-12 * (end - start)
+            if float(t.min()) < start - slack or float(t.max()) > end + slack:
+                raise ValueError(f"times must lie in [{start}, {end}]; no extrapolation")
+        index = self.breaks.searchsorted(t, side="right")
+        index -= 1
+        np.maximum(index, 0, out=index)
+        np.minimum(index, self.segment_count - 1, out=index)
         return index, (t - self.breaks[index]) / self.intervals[index]
 
     def __call__(self, t, derivative: int = 0) -> np.ndarray:
         """d^derivative q/dt^derivative at times t (T,): returns (T, dof). Times outside the breaks raise."""
-        index, tau = self.locate(t)
-        return horner(self.derivative_coefficients(derivative)[index], tau[:, None])
+        return self.evaluate_orders(t, derivative + 1)[derivative]
 
     def evaluate_orders(self, t, orders: int) -> np.ndarray:
         """(orders, T, dof): derivatives 0..orders-1 at times t, with one segment lookup."""
         index, tau = self.locate(t)
-        return horner(self.derivative_stack()[:orders, index], tau[None, :, None])
+        stack = self._powers_first()
+        n = stack.shape[0]
+        # take, not fancy indexing: its result is C-ordered (n, orders, T, dof), so Horner reads contiguous blocks
+        values = horner(stack[:, : min(orders, n)].take(index, axis=2), tau[:, None])  # -> (orders, T, dof)
+        if orders > n:  # derivatives above the degree are zero
+            values = np.concatenate([values, np.zeros((orders - n,) + values.shape[1:])])
+        return values
 
     def knot_states(self, orders: int) -> np.ndarray:
         """(orders, m+1, dof): derivatives 0..orders-1 at every break (right segment; the last from the left)."""
-        stack = self.derivative_stack()[:orders]
-        return np.concatenate([stack[:, :, :, 0], stack[:, -1:, :, :].sum(axis=3)], axis=1)
+        stack = self._powers_first()
+        n = stack.shape[0]
+        states = np.zeros((orders, self.segment_count + 1, self.dof))
+        used = min(orders, n)
+        states[:used, :-1] = stack[0, :used]
+        stack[:, :used, -1].sum(axis=0, out=states[:used, -1])
+        return states
 
     def knot_values(self, derivative: int) -> np.ndarray:
         """(m+1, dof) value of the derivative at every break (right segment, last break from the left)."""
@@ -106,62 +134,59 @@ class PiecewisePolynomial:
     def peaks(self, orders=(1, 2, 3)) -> tuple[np.ndarray, np.ndarray]:
         """Signed value at max |d^r q/dt^r| per joint and its instant, for each r in orders: two (R, dof) arrays.
 
-        Exact: candidates are the segment ends and the real roots in [0, 1] of derivative r + 1, found for
-        all segments and joints at once. Ties go to the earliest instant.
+        Exact: the candidates are the segment ends and the real roots in [0, 1] of derivative r + 1, found
+        for all segments and joints at once in closed form (companion eigenvalues for small batches of
+        cubics and above degree 3). Ties go to the earliest segment.
         """
-        m, dof, _ = self.coefficients.shape
-        if m * dof <= 64:
-            return self._peaks_batched(self.derivative_stack(), tuple(orders))
-        values, times = np.zeros((len(orders), dof)), np.zeros((len(orders), dof))
-        joints = np.arange(dof)
-        for i, r in enumerate(orders):
-            candidates, tau = self.segment_extremes(r)
-            k = candidates.shape[2]
-            best = np.argmax(np.abs(candidates).transpose(1, 0, 2).reshape(dof, m * k), axis=1)
-            segment, slot = np.divmod(best, k)
-            values[i] = candidates[segment, joints, slot]
-            times[i] = self.breaks[segment] + tau[segment, joints, slot] * self.intervals[segment]
-        return values, times
+        orders = tuple(orders)
+        if len(orders) > 1 and self.coefficients.size > 16384:  # large: separate passes beat a padded one
+            parts = [self.peaks((r,)) for r in orders]
+            return np.concatenate([v for v, _ in parts]), np.concatenate([t for _, t in parts])
+        values, tau = self._candidates(orders)  # (R, k, m, dof)
+        count, k, m, dof = values.shape
+        flat = np.abs(values).transpose(0, 2, 1, 3).reshape(count, m * k, dof)  # segment-major: earliest first
+        segment, slot = np.divmod(flat.argmax(axis=1), k)  # (R, dof)
+        rows, joints = _indices(count)[:, None], _indices(dof)[None, :]
+        peak = values[rows, slot, segment, joints]
+        times = self.breaks[segment] + tau[rows, slot, segment, joints] * self.intervals[segment]
+        return peak, times
 
     def segment_extremes(self, order: int) -> tuple[np.ndarray, np.ndarray]:
         """Candidate values of d^order q/dt^order in every segment and their tau: two (m, dof, k) arrays.
 
         The candidates are tau = 0, 1 and the real roots in [0, 1] of the next derivative (missing roots
         repeat tau = 0), so max |value| over k is the segment's exact extreme."""
-        stack = self.derivative_stack()
-        m, dof, n = self.coefficients.shape
-        width = n - order  # coefficients of the derivative that can be non-zero
-        if width <= 0:
-            return np.zeros((m, dof, 1)), np.zeros((m, dof, 1))
-        p = stack[order, :, :, :width]
-        ends = np.stack([p[:, :, 0], p.sum(axis=2)], axis=2)  # (m, dof, 2): tau = 0, 1
-        end_tau = np.tile([0.0, 1.0], (m, dof, 1))
-        if width <= 2:
-            return ends, end_tau
-        roots = unit_interval_roots(stack[order + 1, :, :, : width - 1].reshape(-1, width - 1)).reshape(m, dof, -1)
-        roots = np.where(np.isnan(roots), 0.0, roots)
-        return np.concatenate([ends, horner(p[:, :, None, :], roots)], axis=2), np.concatenate([end_tau, roots], axis=2)
+        values, tau = self._candidates((order,))
+        return values[0].transpose(1, 2, 0), tau[0].transpose(1, 2, 0)
 
-    def _peaks_batched(self, stack: np.ndarray, orders: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """peaks() for small trajectories: every order in one root finding and one evaluation (fewer calls)."""
-        m, dof, n = self.coefficients.shape
-        top = stack.shape[0] - 1
-        index = np.asarray(orders)
-        p = stack[np.minimum(index, top)].reshape(-1, n)  # (R*m*dof, n)
-        q = stack[np.minimum(index + 1, top)].reshape(-1, n)[:, : max(n - 1, 1)]
-        roots = unit_interval_roots(q)
-        tau = np.concatenate([np.tile([0.0, 1.0], (p.shape[0], 1)), np.where(np.isnan(roots), 0.0, roots)], axis=1)
-        candidates = horner(p[:, None, :], tau)  # (rows, k)
-        k = tau.shape[1]
-        shape = (len(orders), m, dof, k)
-        flat = np.abs(candidates).reshape(shape).transpose(0, 2, 1, 3).reshape(len(orders), dof, m * k)
-        best = np.argmax(flat, axis=2)
-        segment, slot = np.divmod(best, k)
-        rows = ((np.arange(len(orders))[:, None] * m + segment) * dof + np.arange(dof)[None, :])
-        values = candidates[rows, slot]
-        times = self.breaks[segment] + tau[rows, slot] * self.intervals[segment]
-        values = np.where(index[:, None] <= top, values, 0.0)
-        return values, times
+    def _candidates(self, orders: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """(R, k, m, dof) candidate values of d^r q/dt^r for each r in orders, and their tau.
+
+        Per order, the roots of the next derivative come from a formula for its exact degree; the orders
+        then share one padded evaluation (padding repeats tau = 0)."""
+        stack = self._powers_first()
+        n = stack.shape[0]
+        m, dof = self.segment_count, self.dof
+        width = max(1, n - min(orders))  # coefficients of the widest derivative asked for
+        if max(orders) < n:
+            p = stack[:width].take(orders, axis=1)  # (width, R, m, dof); zero above each derivative's degree
+        else:  # derivatives above the degree are identically zero
+            p = np.zeros((width, len(orders), m, dof))
+            for i, r in enumerate(orders):
+                if r < n:
+                    p[:, i] = stack[:width, r]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            roots = [
+                _unit_roots(stack[: n - r - 1, r + 1], missing=0.0) if n - r > 2 else None for r in orders
+            ]  # derivative r + 1 has the roots (in tau) of d/dtau of derivative r
+            k = 2 + max((0 if x is None else x.shape[0]) for x in roots)
+            tau = np.zeros((len(orders), k, m, dof))
+            tau[:, 1] = 1.0
+            for i, x in enumerate(roots):
+                if x is not None:
+                    tau[i, 2 : 2 + x.shape[0]] = x
+            values = horner(p[:, :, None], tau)  # (width, R, 1, m, dof) at (R, k, m, dof)
+        return values, tau
 
     def peak(self, derivative: int) -> tuple[np.ndarray, np.ndarray]:
         """Signed value at max |d^derivative q/dt^derivative| per joint and its instant: two (dof,) arrays."""
@@ -172,7 +197,10 @@ class PiecewisePolynomial:
     def scale_time(self, factor: float) -> "PiecewisePolynomial":
         """Uniformly scaled copy: t' = t0 + factor (t - t0); q'(t') = q(t), so d^r q' = d^r q / factor^r."""
         breaks = self.breaks[0] + factor * (self.breaks - self.breaks[0])
-        return PiecewisePolynomial(breaks, self.coefficients, self.degrees)
+        scaled = PiecewisePolynomial(breaks, self.coefficients, self._degrees)
+        if self._stack is not None:  # the same tau polynomials, divided by factor^r
+            scaled._stack = self._stack * (1.0 / factor) ** np.arange(self._stack.shape[1])[:, None, None]
+        return scaled
 
     def coefficients_in(self, basis: str) -> np.ndarray:
         """(m, dof, n) ascending coefficients in 'normalized' tau, 'local' (t - t_i) or 'absolute' t."""
@@ -180,7 +208,7 @@ class PiecewisePolynomial:
         if basis == "normalized":
             return c
         n = c.shape[2]
-        local = c / self.intervals[:, None, None] ** np.arange(n)
+        local = c / self.intervals[:, None, None] ** _powers(n)
         if basis == "local":
             return local
         if basis != "absolute":
@@ -196,104 +224,150 @@ class PiecewisePolynomial:
 @lru_cache(maxsize=16)
 def _ramp(count: int) -> np.ndarray:
     """[1, 2, ..., count]: the factors of one differentiation of ascending coefficients."""
-    return np.arange(1.0, count + 1.0)
+    ramp = np.arange(1.0, count + 1.0)
+    ramp.flags.writeable = False
+    return ramp
 
 
-def horner(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """Evaluate ascending coefficients (..., n) at x broadcast against (...)."""
-    result = coefficients[..., -1] + np.zeros_like(x)
-    for k in range(coefficients.shape[-1] - 2, -1, -1):
+@lru_cache(maxsize=16)
+def _powers(count: int) -> np.ndarray:
+    powers = np.arange(count)
+    powers.flags.writeable = False
+    return powers
+
+
+def horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Evaluate ascending coefficients c (n, ...) at x, broadcast against c's trailing axes."""
+    n = c.shape[0]
+    if n == 1:
+        return c[0] + np.zeros_like(x)
+    result = c[-1] * x
+    if x.shape != result.shape:  # in-place steps against a broadcast x run numpy's slow inner loops
+        x, full = np.empty_like(result), x
+        x[...] = full
+    for k in range(n - 2, 0, -1):
+        result += c[k]
         result *= x
-        result += coefficients[..., k]
+    result += c[0]
     return result
 
 
 def unit_interval_roots(polys: np.ndarray) -> np.ndarray:
     """Real roots in [0, 1] of each row of ascending coefficients (R, n): returns (R, n-1), NaN-padded.
 
-    Closed form up to degree 2 (and degree 3 in batches of 64 rows or more), batched companion-matrix
-    eigenvalues otherwise. Rows whose leading coefficient is below 1e-13 of their largest are handed down
-    one degree. Near-real roots of a nearly double root are kept by their real part: that can only add
-    candidates, never lose a peak.
-    """
-    rows, n = polys.shape
-    out = np.full((rows, max(n - 1, 1)), np.nan)
-    top = n - 1
-    while top > 0 and not polys[:, top].any():  # padding: start at the highest degree present
-        top -= 1
-    if top >= 1 and rows:
-        scale = np.abs(polys).max(axis=1)
-        _roots_of_degree(polys, scale, np.arange(rows), top, out)
-        inside = (out >= -1e-12) & (out <= 1 + 1e-12)
-        out = np.where(inside, np.clip(out, 0.0, 1.0), np.nan)
-    return out
+    A row whose leading coefficient is below 1e-13 of its largest is treated as one degree lower. Near-real
+    roots of a nearly double root are kept by their real part: that can only add candidates, never lose
+    a peak."""
+    polys = np.asarray(polys, dtype=float)
+    if polys.shape[1] < 2:
+        return np.full((polys.shape[0], 1), np.nan)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return _unit_roots(np.ascontiguousarray(polys.T), missing=np.nan).T
 
 
-def _cubic_real_roots(c: np.ndarray) -> np.ndarray:
-    """(k, 3) real roots of c0 + c1 x + c2 x^2 + c3 x^3 (rows of c, c3 != 0), NaN-padded: trigonometric
-    form for three real roots, Cardano for one (plus the real part of a nearly real complex pair, so a
-    nearly double root is never lost), then two Newton steps on the original cubic."""
-    a, b, e = c[:, 2] / c[:, 3], c[:, 1] / c[:, 3], c[:, 0] / c[:, 3]
+def _unit_roots(c: np.ndarray, missing: float) -> np.ndarray:
+    """Real roots in [0, 1] of the polynomials with ascending coefficients c (d+1, ...): (d, ...).
+
+    Closed forms up to degree 3, batched companion eigenvalues above. Roots outside [0, 1] (and absent
+    ones) are `missing`. A polynomial whose leading coefficient vanishes drops a degree: the linear and
+    quadratic formulas do that by themselves (the root at infinity falls outside [0, 1]), the cubic and
+    the eigenvalues hand such rows down explicitly. Extra candidates are harmless to a caller looking for
+    extremes: where a double root is near, its real part is kept."""
+    d = c.shape[0] - 1
+    if d == 1:
+        roots = (c[0] / -c[1])[None]
+    elif d == 2:
+        roots = _quadratic_roots(c[0], c[1], c[2])
+    elif d == 3 and c[0].size >= 64:  # the closed form wins on large batches, eigenvalues on small ones
+        small = np.abs(c[3]) <= 1e-13 * np.abs(c).max(axis=0)
+        roots = _cubic_roots(c[0], c[1], c[2], c[3])
+        if small.any():  # nearly quadratic: the monic form would blow up
+            roots[:2, small] = _quadratic_roots(c[0][small], c[1][small], c[2][small])
+            roots[2, small] = np.nan
+    else:  # companion-matrix eigenvalues
+        rows = c.reshape(d + 1, -1)
+        small = np.abs(rows[d]) <= 1e-13 * np.abs(rows).max(axis=0)
+        if small.any():
+            roots = np.full((d, rows.shape[1]), np.nan)
+            roots[: d - 1, small] = _unit_roots(rows[:d, small], np.nan)
+            big = ~small
+            if big.any():
+                roots[:, big] = _eigenvalue_roots(rows[:, big])
+        else:
+            roots = _eigenvalue_roots(rows)
+        roots = roots.reshape((d,) + c.shape[1:])
+    if missing == 0.0:  # candidates for extremes: a root outside (0, 1) adds nothing to the ends
+        return np.where((roots > 0.0) & (roots < 1.0), roots, 0.0)
+    inside = (roots >= -1e-12) & (roots <= 1 + 1e-12)
+    return np.where(inside, np.minimum(np.maximum(roots, 0.0), 1.0), missing)
+
+
+def _eigenvalue_roots(rows: np.ndarray) -> np.ndarray:
+    """(d, R) roots of the polynomials with ascending coefficients rows (d+1, R), leading ones non-zero:
+    eigenvalues of the companion matrices, real parts of the (nearly) real ones, NaN for the others."""
+    d = rows.shape[0] - 1
+    companion = np.zeros((rows.shape[1], d, d))
+    companion[:, 1:, :-1] = _identity(d - 1)
+    companion[:, :, -1] = (rows[:d] / -rows[d]).T
+    eig = np.linalg.eigvals(companion).T
+    real = eig.real
+    return np.where(np.abs(eig.imag) <= 1e-7 * (1.0 + np.abs(real)), real, np.nan)
+
+
+@lru_cache(maxsize=8)
+def _identity(size: int) -> np.ndarray:
+    identity = np.eye(size)
+    identity.flags.writeable = False
+    return identity
+
+
+def _quadratic_roots(c0, c1, c2) -> np.ndarray:
+    """(2, ...) real roots of c0 + c1 x + c2 x^2 by the cancellation-free formula, NaN where complex; a
+    discriminant negative only by rounding counts as 0 (a double root), and c2 = 0 leaves the linear root
+    -c0/c1 (the other one at infinity)."""
+    square, product = c1 * c1, 4.0 * c2 * c0
+    disc = square - product
+    root = np.sqrt(np.maximum(disc, 0.0))
+    q = -0.5 * (c1 + np.copysign(root, c1))
+    q = np.where(disc >= -1e-12 * (square + np.abs(product)), q, np.nan)
+    return np.stack([q / c2, c0 / q])
+
+
+def _cubic_roots(c0, c1, c2, c3) -> np.ndarray:
+    """(3, ...) real roots of c0 + c1 x + c2 x^2 + c3 x^3 (c3 != 0), NaN-padded: the trigonometric form for
+    three real roots, Cardano for one (plus the real part of a nearly real complex pair, so a nearly
+    double root is never lost), then two Newton steps on the original cubic."""
+    a, b, e = c2 / c3, c1 / c3, c0 / c3
     shift = a / 3.0
     p = b - a * shift
     q = 2.0 * shift**3 - b * shift + e
     disc = (0.5 * q) ** 2 + (p / 3.0) ** 3
-    roots = np.full((c.shape[0], 3), np.nan)
     three = disc <= 0
-    if three.any():
-        r = np.sqrt(np.maximum(-p[three] / 3.0, 0.0))
-        cos_arg = np.where(r > 0, -q[three] / (2.0 * np.where(r > 0, r, 1.0) ** 3), 1.0)
-        phi = np.arccos(np.clip(cos_arg, -1.0, 1.0))
-        k = np.arange(3)[None, :]
-        roots[three] = 2.0 * r[:, None] * np.cos((phi[:, None] + 2.0 * np.pi * k) / 3.0) - shift[three, None]
-    one = ~three
-    if one.any():
-        qo, po = q[one], p[one]
-        u = np.cbrt(-0.5 * qo - np.where(qo >= 0, 1.0, -1.0) * np.sqrt(disc[one]))
-        v = np.where(u != 0, -po / (3.0 * np.where(u != 0, u, 1.0)), 0.0)
-        roots[one, 0] = u + v - shift[one]
-        pair = -0.5 * (u + v) - shift[one]  # the complex pair's real part, kept where the pair is nearly real
-        roots[one, 1] = np.where(0.8660254037844386 * np.abs(u - v) <= 1e-7 * (1.0 + np.abs(pair)), pair, np.nan)
-    x = roots
-    f = ((x + a[:, None]) * x + b[:, None]) * x + e[:, None]
+    # three real roots: 2 r cos((phi + 2 pi k) / 3) - shift
+    r = np.sqrt(np.maximum(-p / 3.0, 0.0))
+    cos_arg = np.where(r > 0, -q / (2.0 * np.where(r > 0, r, 1.0) ** 3), 1.0)
+    phi = np.arccos(np.clip(cos_arg, -1.0, 1.0))
+    trig = 2.0 * r * np.cos((phi + _THIRDS.reshape((3,) + (1,) * phi.ndim)) / 3.0) - shift
+    # one real root (Cardano), and the complex pair's real part where the pair is nearly real
+    u = np.cbrt(-0.5 * q - np.copysign(np.sqrt(np.maximum(disc, 0.0)), q))
+    v = np.where(u != 0, -p / (3.0 * np.where(u != 0, u, 1.0)), 0.0)
+    pair = -0.5 * (u + v) - shift
+    near = 0.8660254037844386 * np.abs(u - v) <= 1e-7 * (1.0 + np.abs(pair))
+    x = np.where(three, trig, np.stack([u + v - shift, np.where(near, pair, np.nan), np.full_like(pair, np.nan)]))
+    f = ((x + a) * x + b) * x + e
     for _ in range(2):  # Newton on the monic cubic, a step kept only where it shrinks |f| (safe at double roots)
-        slope = (3.0 * x + 2.0 * a[:, None]) * x + b[:, None]
+        slope = (3.0 * x + 2.0 * a) * x + b
         trial = x - f / np.where(slope != 0, slope, np.inf)
-        f_trial = ((trial + a[:, None]) * trial + b[:, None]) * trial + e[:, None]
+        f_trial = ((trial + a) * trial + b) * trial + e
         better = np.abs(f_trial) < np.abs(f)
         x, f = np.where(better, trial, x), np.where(better, f_trial, f)
     return x
 
 
-def _roots_of_degree(polys, scale, idx, d, out):
-    """Fill out[idx, :d] with the roots of polys[idx, :d+1], rows with a negligible leading term one degree down."""
-    if d == 0 or idx.size == 0:
-        return
-    lead = polys[idx, d]
-    small = np.abs(lead) <= 1e-13 * scale[idx]
-    if small.any():
-        _roots_of_degree(polys, scale, idx[small], d - 1, out)
-        idx = idx[~small]
-        if idx.size == 0:
-            return
-    c = polys[idx, : d + 1]
-    if d == 1:
-        out[idx, 0] = -c[:, 0] / c[:, 1]
-    elif d == 2:
-        c0, c1, c2 = c[:, 0], c[:, 1], c[:, 2]
-        disc = c1 * c1 - 4.0 * c2 * c0
-        real = disc >= -1e-12 * (c1 * c1 + np.abs(4.0 * c2 * c0))
-        root = np.sqrt(np.maximum(disc, 0.0))
-        q = -0.5 * (c1 + np.where(c1 >= 0, root, -root))
-        safe_q = np.where(q != 0, q, 1.0)
-        out[idx, 0] = np.where(real, q / c2, np.nan)
-        out[idx, 1] = np.where(real & (q != 0), c0 / safe_q, np.nan)
-    elif d == 3 and idx.size >= 64:  # the closed form wins on large batches, eigenvalues on small ones
-        out[idx, :3] = _cubic_real_roots(c)
-    else:
-        companion = np.zeros((idx.size, d, d))
-        companion[:, 1:, :-1] = np.eye(d - 1)
-        companion[:, :, -1] = -c[:, :d] / c[:, d : d + 1]
-        eig = np.linalg.eigvals(companion)
-        near_real = np.abs(eig.imag) <= 1e-7 * (1.0 + np.abs(eig.real))
-        out[idx, :d] = np.where(near_real, eig.real, np.nan)
+_THIRDS = np.array([0.0, 2.0 * np.pi, 4.0 * np.pi])
+_ARANGE = np.arange(64)
+
+
+def _indices(count: int) -> np.ndarray:
+    """np.arange(count), without the call for small counts."""
+    return _ARANGE[:count] if count <= _ARANGE.size else np.arange(count)

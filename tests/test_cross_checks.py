@@ -2,16 +2,12 @@
 three bases, multi-joint, with knot intervals spanning three orders of magnitude."""
 import numpy as np
 import pytest
-from scipy.interpolate import BPoly, CubicSpline, PPoly
+from scipy.interpolate import BPoly, CubicSpline
 
 import planner
+from tests.references import cubic_spline_case, random_times
 
 BASES = ["normalized", "local", "absolute"]
-
-
-def random_times(rng, n):
-    """n strictly increasing times from a random start, intervals spanning 10^-1.5 .. 10^1.5 s."""
-    return np.cumsum(np.concatenate([[rng.uniform(-2, 2)], 10 ** rng.uniform(-1.5, 1.5, n - 1)]))
 
 
 def evaluate_in_basis(result, t, derivative=0):
@@ -52,19 +48,8 @@ def test_cubic_spline_against_scipy(seed, boundary):
     rng = np.random.default_rng(seed)
     n, dof = rng.integers(2 if boundary != "periodic" else 3, 12), rng.integers(1, 5)
     times = random_times(rng, n)
-    positions = rng.uniform(-100, 100, (n, dof))
-    body = {"method": "cubic_spline", "times": times.tolist(), "boundary": boundary, "samples": 301}
-    if boundary == "periodic":
-        positions[-1] = positions[0]
-        periodic = CubicSpline(times, positions, bc_type="periodic")
-        reference = PPoly(periodic.c, periodic.x)  # no wrap-around at t_f, where jerk jumps
-    elif boundary == "natural":
-        reference = CubicSpline(times, positions, bc_type="natural")
-    else:
-        v0, v1 = rng.uniform(-50, 50, dof), rng.uniform(-50, 50, dof)
-        body.update(start_velocity=v0.tolist(), end_velocity=v1.tolist())
-        reference = CubicSpline(times, positions, bc_type=((1, v0), (1, v1)))
-    body["positions"] = positions.tolist()
+    body, reference = cubic_spline_case(rng, times, dof, boundary)
+    body["samples"] = 301
     t = np.linspace(times[0], times[-1], 997)
     for basis in BASES:
         result = planner.plan({**body, "basis": basis})

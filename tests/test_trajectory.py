@@ -128,14 +128,23 @@ def test_continuity_and_interpolation(body, continuity):
             np.testing.assert_allclose(values[0], values[-1], atol=1e-9 * np.abs(values).max())
 
 
-def test_batched_and_per_order_peaks_agree():
-    """Small trajectories take a batched path, large ones a per-order path: same answers."""
-    trajectory = random_trajectory(np.random.default_rng(11), m=40, dof=3, degree=5)
-    assert trajectory.segment_count * trajectory.dof > 64
+@pytest.mark.parametrize("degree", [3, 4, 5])
+def test_vectorized_peaks_match_a_per_segment_numpy_roots_reference(degree):
+    """All segments and joints at once (closed-form roots) against one segment and joint at a time with
+    numpy.roots (companion eigenvalues) on the exact derivative."""
+    trajectory = random_trajectory(np.random.default_rng(11 + degree), m=40, dof=3, degree=degree)
     value, at = trajectory.peaks((1, 2, 3))
-    batched_value, batched_at = trajectory._peaks_batched(trajectory.derivative_stack(), (1, 2, 3))
-    np.testing.assert_allclose(value, batched_value, rtol=1e-12)
-    np.testing.assert_allclose(at, batched_at, rtol=1e-12)
+    for i, r in enumerate((1, 2, 3)):
+        d = trajectory.derivative_coefficients(r)
+        best = np.zeros(trajectory.dof)
+        for segment in range(trajectory.segment_count):
+            for j in range(trajectory.dof):
+                p = np.trim_zeros(d[segment, j], "b")
+                dp = np.polynomial.polynomial.polyder(p) if p.size > 1 else np.zeros(1)
+                roots = np.roots(dp[::-1]) if np.trim_zeros(dp, "b").size > 1 else np.array([])
+                tau = np.concatenate([[0.0, 1.0], roots[(np.abs(roots.imag) < 1e-9) & (roots.real >= 0) & (roots.real <= 1)].real])
+                best[j] = max(best[j], np.abs(np.polynomial.polynomial.polyval(tau, p)).max())
+        np.testing.assert_allclose(np.abs(value[i]), best, rtol=1e-12)
 
 
 @pytest.mark.parametrize(
@@ -151,3 +160,19 @@ def test_cubic_closed_form_keeps_close_and_double_roots(roots, tolerance):
     for r in roots:
         if 0 <= r <= 1:
             assert np.min(np.abs(found - r)) < tolerance
+
+
+def test_large_trajectories_take_per_order_passes_with_the_same_answers():
+    """Above 16384 coefficients the orders are searched one pass each instead of one padded pass: chunks
+    small enough for the padded pass, combined, give the same peaks."""
+    rng = np.random.default_rng(21)
+    trajectory = random_trajectory(rng, m=1200, dof=3, degree=5)
+    assert trajectory.coefficients.size > 16384
+    value, at = trajectory.peaks((1, 2, 3))
+    best = np.zeros((3, 3))
+    for start in range(0, 1200, 300):
+        chunk = PiecewisePolynomial(trajectory.breaks[start : start + 301], trajectory.coefficients[start : start + 300])
+        assert chunk.coefficients.size <= 16384
+        chunk_value, _ = chunk.peaks((1, 2, 3))
+        best = np.maximum(best, np.abs(chunk_value))
+    np.testing.assert_allclose(np.abs(value), best, rtol=1e-12)

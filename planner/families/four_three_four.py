@@ -7,15 +7,15 @@ method has no trouble with repeated positions (q0 = q1, q2 = qf), where the clos
 from __future__ import annotations
 
 from ..qp import CoefficientSpace
-from ..schema import FourThreeFourProblem, broadcast
+from ..schema import FourThreeFourProblem
 
 
 def solve(problem: FourThreeFourProblem):
     q, dof = problem.knot_positions, problem.dof
     space = CoefficientSpace(problem.knot_times, [4, 3, 4], dof, structure=("four_three_four",))
     space.condition(0, 0, 0, q[0])
-    space.condition(0, 0, 1, broadcast("start_velocity", problem.start_velocity, dof))
-    space.condition(0, 0, 2, broadcast("start_acceleration", problem.start_acceleration, dof))
+    space.condition(0, 0, 1, problem.start_velocity)
+    space.condition(0, 0, 2, problem.start_acceleration)
     for segment in range(3):
         if segment:
             space.condition(segment, 0, 0, q[segment])
@@ -23,6 +23,6 @@ def solve(problem: FourThreeFourProblem):
         if segment < 2:
             space.match(segment, 1, segment + 1, 0, 1)
             space.match(segment, 1, segment + 1, 0, 2)
-    space.condition(2, 1, 1, broadcast("end_velocity", problem.end_velocity, dof))
-    space.condition(2, 1, 2, broadcast("end_acceleration", problem.end_acceleration, dof))
+    space.condition(2, 1, 1, problem.end_velocity)
+    space.condition(2, 1, 2, problem.end_acceleration)
     return space.solve(cost_order=2)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ..qp import CoefficientSpace
-from ..schema import QuinticProblem, broadcast
+from ..schema import QuinticProblem
 
 
 def solve(problem: QuinticProblem):
@@ -11,6 +11,6 @@ def solve(problem: QuinticProblem):
     for tau, name in ((0, "start"), (1, "goal")):
         state = getattr(problem, name)
         space.condition(0, tau, 0, problem.knot_positions[tau])
-        space.condition(0, tau, 1, broadcast(f"{name}.velocity", state.velocity, dof))
-        space.condition(0, tau, 2, broadcast(f"{name}.acceleration", state.acceleration, dof))
+        space.condition(0, tau, 1, state.velocity)
+        space.condition(0, tau, 2, state.acceleration)
     return space.solve(cost_order=3)

@@ -6,8 +6,6 @@ variables, chosen by the cost (`minimize`) and, with `enforce_limits`, by the li
 """
 from __future__ import annotations
 
-import numpy as np
-
 from ..qp import CoefficientSpace
 from ..schema import ViaPointsProblem
 
@@ -22,14 +20,10 @@ BOUNDARY = {  # field: (segment end, tau, derivative order)
 def solve(problem: ViaPointsProblem):
     q, dof, degree = problem.knot_positions, problem.dof, problem.degree
     m = q.shape[0] - 1
-    segments = np.arange(m)
     state = problem.boundary_state()
     free = tuple(state[f] is None for f in BOUNDARY)
     space = CoefficientSpace(problem.knot_times, degree, dof, structure=("via_points", m, degree, free))
-    space.condition(segments, 0, 0, q[:-1])
-    space.condition(segments, 1, 0, q[1:])
-    for order in range(1, degree):
-        space.match(segments[:-1], 1, segments[1:], 0, order)
+    space.through_knots(q, continuity=degree - 1)
     missing = (degree + 1) * m - (2 * m + (degree - 1) * (m - 1) + sum(v is not None for v in state.values()))
     for field, (end, tau, order) in BOUNDARY.items():
         segment = 0 if end == "first" else m - 1
