@@ -54,7 +54,11 @@ def seed_001_case():
         spline = CubicSpline(times, positions, bc_type=((1, 0.0), (1, 0.0)))
         return spline(sample_times), spline(sample_times, 1), spline(sample_times, 2)
 
-    return lambda: planner.plan(SEED_001), peer
+    def peer_with_jerk():  # ... and jerk, as our samples have it
+        spline = CubicSpline(times, positions, bc_type=((1, 0.0), (1, 0.0)))
+        return [spline(sample_times, nu) for nu in range(4)]
+
+    return lambda: planner.plan(SEED_001), peer, peer_with_jerk
 
 
 def large_spline_case(knots=10_000, joints=7, samples=1_000):
@@ -117,8 +121,9 @@ def quintic_case():
 def main():
     planner.warm_up()
     rows = []
-    ours, peer = seed_001_case()
+    ours, peer, peer_with_jerk = seed_001_case()
     rows.append(("seed 001 spline plan (limits, 101 samples) / scipy CubicSpline + 3 derivatives at 101 t", *ratio(ours, peer), 1.0, 0.3))
+    rows.append(("  same / CubicSpline + 4 derivatives (position to jerk, as our samples)", *ratio(ours, peer_with_jerk), 1.0, 0.3))
     body, problem, peer = large_spline_case()
     rows.append(("10k knots x 7 joints plan (1000 samples) / CubicSpline + 4 derivatives at 1000 t", *ratio(lambda: planner.plan(body), peer, 3, 1.0), 10.0, 3.0))
     rows.append(("  same, solve_problem (validated model, numpy arrays, as served)", *ratio(lambda: planner.solve_problem(problem), peer, 3, 1.0), 10.0, 3.0))
