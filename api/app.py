@@ -31,9 +31,14 @@ per-request deadline: past it the worker is killed and the answer is 503 with th
 """
 
 
+def _shown(value) -> str:
+    """A cap as the docs table shows it: floats short (1e+09, not 1000000000.0), integers exact."""
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def limits_table(settings: Settings) -> str:
     """The caps in force as a Markdown table (shown in the OpenAPI description; also ``GET /v1/limits``)."""
-    rows = [f"| `{row['env']}` | {row['value']} | {row['description']} |" for row in settings.limits()]
+    rows = [f"| `{row['env']}` | {_shown(row['value'])} | {row['description']} |" for row in settings.limits()]
     return "\n".join(["Limits in force (each set by its environment variable; `GET /v1/limits` lists them as JSON):", "",
                       "| variable | value | meaning |", "|---|---|---|", *rows])
 
