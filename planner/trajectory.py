@@ -6,9 +6,9 @@ unit, and uniform time scaling only moves the breaks. Degrees may differ per seg
 segments are zero-padded. Modelled on scipy ``PPoly`` (breaks + coefficient array, ``__call__(t, nu)``)
 and Drake ``PiecewisePolynomial`` (``scale_time``).
 
-Internally the derivatives are kept coefficient-first, (order, power, segment, joint), so that Horner
-steps, end values and the closed-form root formulas are whole-array operations over every segment and
-joint at once: a handful of numpy calls for 3 segments or for 70,000.
+Internally the derivatives are kept power-first, (power, order, segment, joint), so that Horner steps,
+end values and the closed-form root formulas are whole-array operations over contiguous memory, every
+segment and joint at once: the same few dozen numpy calls for 3 segments or for 70,000.
 """
 from __future__ import annotations
 
@@ -268,7 +268,8 @@ def unit_interval_roots(polys: np.ndarray) -> np.ndarray:
 def _unit_roots(c: np.ndarray, missing: float) -> np.ndarray:
     """Real roots in [0, 1] of the polynomials with ascending coefficients c (d+1, ...): (d, ...).
 
-    Closed forms up to degree 3, batched companion eigenvalues above. Roots outside [0, 1] (and absent
+    Closed forms up to degree 2, and for degree 3 in batches of 64 or more; batched companion-matrix
+    eigenvalues otherwise (numpy's per-call cost makes them cheaper for few cubics). Roots outside [0, 1] (and absent
     ones) are `missing`. A polynomial whose leading coefficient vanishes drops a degree: the linear and
     quadratic formulas do that by themselves (the root at infinity falls outside [0, 1]), the cubic and
     the eigenvalues hand such rows down explicitly. Extra candidates are harmless to a caller looking for
