@@ -54,16 +54,21 @@ class RequestDeadlineExceeded(SolverTimeout):
 
 # --- tasks: run inside a worker, named in the message so that only these can be called ---
 
-def _plan(problem) -> dict:
+def _plan(problem) -> bytes:
+    """The response as JSON bytes: serialized here, a large plan crosses the process boundary as one
+    buffer (10k knots x 7 joints: pickling the dict of arrays there and back cost ~40 ms, more than
+    the solve)."""
     import planner
+    from api.responses import dumps
 
-    return planner.solve_problem(problem)
+    return dumps(planner.solve_problem(problem))
 
 
-def _min_time(request) -> dict:
+def _min_time(request) -> bytes:
+    from api.responses import dumps
     from planner.min_time import solve_min_time
 
-    return solve_min_time(request)
+    return dumps(solve_min_time(request))
 
 
 def _plot(kind: str, body: dict, fmt: str, jerk: bool) -> bytes:

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, Request
+from fastapi import APIRouter, Body, Request, Response
 from pydantic import BaseModel, Field
 
 from api.responses import NumpyJSONResponse
@@ -77,11 +77,11 @@ MinTimeBody = Annotated[MinTimeRequest, Body(openapi_examples=MIN_TIME_EXAMPLES)
         503: {"model": ErrorResponse, "description": "The request ran past its deadline (the solver worker was stopped)."},
     },
 )
-def min_time(body: MinTimeBody, request: Request) -> NumpyJSONResponse:
+def min_time(body: MinTimeBody, request: Request) -> Response:
     """A plan body (any family) with `limits`; optional `methods`, per-method options and `include_samples`.
 
     `uniform_scaling` is the exact minimal uniform factor; `toppra` retimes the same path time-optimally;
     `ruckig` is jerk-limited time-optimal (state to state, or per segment through the knots); `optimized_durations`
     re-plans the same family with the segment durations minimized under the limits.
     """
-    return NumpyJSONResponse(request.app.state.solver_pool.run("min_time", body))
+    return Response(request.app.state.solver_pool.run("min_time", body), media_type="application/json")  # JSON bytes

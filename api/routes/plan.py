@@ -4,7 +4,7 @@ from __future__ import annotations
 from typing import Annotated
 
 import numpy as np
-from fastapi import APIRouter, Body, Request
+from fastapi import APIRouter, Body, Request, Response
 
 import planner
 from api.responses import NumpyJSONResponse
@@ -53,7 +53,7 @@ def runs_in_worker(problem, settings: Settings) -> bool:
         503: {"model": ErrorResponse, "description": "The solver ran out of its time budget, or the request ran past its deadline."},
     },
 )
-def plan(problem: PlanBody, request: Request) -> NumpyJSONResponse:
+def plan(problem: PlanBody, request: Request) -> Response:
     """Solve one problem of a family (`method`): 4-3-4, cubic spline, quintic or via points.
 
     Units are yours, used consistently. Coefficients are ascending in the chosen `basis`; peaks are exact
@@ -61,5 +61,5 @@ def plan(problem: PlanBody, request: Request) -> NumpyJSONResponse:
     the minimal uniform time scaling (or applies it with `time_scaling: "apply"`).
     """
     if runs_in_worker(problem, request.app.state.settings):
-        return NumpyJSONResponse(request.app.state.solver_pool.run("plan", problem))
+        return Response(request.app.state.solver_pool.run("plan", problem), media_type="application/json")  # JSON bytes
     return NumpyJSONResponse(planner.solve_problem(problem))

@@ -137,7 +137,7 @@ def test_limits_are_listed_with_their_variables(client):
     assert limits["max_body_bytes"]["value"] == 32 * 1024 * 1024
     description = client.get("/openapi.json").json()["info"]["description"]
     assert "| `PLANNER_MAX_SAMPLE_VALUES` | 2000000 |" in description
-    assert "| `PLANNER_REQUEST_DEADLINE_S` | 20.0 |" in description
+    assert "| `PLANNER_REQUEST_DEADLINE_S` | 20 |" in description
 
 
 def test_deadline_settings_from_the_environment():
