@@ -161,7 +161,7 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict, knots: np.nda
     breaks = trajectory.breaks
     bounds = breaks.tolist()
     m, _, width = coefficients.shape
-    if trajectory._degrees is None or not (trajectory._degrees < width - 1).any():
+    if not trajectory.mixed_degrees:
         degrees = [width - 1] * m
         per_segment = list(coefficients)  # views, one per segment
     else:  # mixed degrees (4-3-4): trim the zero padding

@@ -10,6 +10,7 @@ to every joint. Joints are numbered from 0.
 """
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
@@ -79,8 +80,7 @@ def check_joint_count(field: str, value: Any, dof: int) -> None:
 def broadcast(field: str, value: Any, dof: int) -> np.ndarray:
     """A joint-valued field as a (dof,) array: a number applies to every joint, a list needs dof entries."""
     if isinstance(value, list):
-        if len(value) != dof:
-            raise _fail("joint_count", f"{field} has {len(value)} joint values but the problem has {dof} joints")
+        check_joint_count(field, value, dof)
         return np.asarray(value, dtype=float)
     return np.full(dof, float(value))
 
@@ -90,7 +90,8 @@ def check_times(times: list[float]) -> np.ndarray:
     steps = [b - a for a, b in zip(times, times[1:])]
     duration = times[-1] - times[0]
     shortest = CAPS.min_interval_fraction * duration
-    if steps and not (min(steps) > 0 and min(steps) >= shortest):
+    smallest = min(steps, default=math.inf)  # one time: nothing to order
+    if not (smallest > 0 and smallest >= shortest):
         i = next((i for i, step in enumerate(steps) if step <= 0), None)
         if i is not None:
             raise _fail("times_order", f"times must be strictly increasing: times[{i + 1}]={float(times[i + 1])!r} <= times[{i}]={float(times[i])!r}")

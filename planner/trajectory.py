@@ -48,6 +48,11 @@ class PiecewisePolynomial:
         return self._degrees
 
     @property
+    def mixed_degrees(self) -> bool:
+        """True when some segment's degree is below the padded one (4-3-4)."""
+        return self._degrees is not None and bool((self._degrees < self.coefficients.shape[2] - 1).any())
+
+    @property
     def segment_count(self) -> int:
         return self.coefficients.shape[0]
 
@@ -208,7 +213,7 @@ class PiecewisePolynomial:
         if basis == "normalized":
             return c
         n = c.shape[2]
-        local = c / self.intervals[:, None, None] ** _powers(n)
+        local = c / self.intervals[:, None, None] ** _indices(n)
         if basis == "local":
             return local
         if basis != "absolute":
@@ -227,13 +232,6 @@ def _ramp(count: int) -> np.ndarray:
     ramp = np.arange(1.0, count + 1.0)
     ramp.flags.writeable = False
     return ramp
-
-
-@lru_cache(maxsize=16)
-def _powers(count: int) -> np.ndarray:
-    powers = np.arange(count)
-    powers.flags.writeable = False
-    return powers
 
 
 def horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
