@@ -7,6 +7,7 @@ from .errors import SolverFailure
 from .qp import LIMIT_TOLERANCE, QUANTITY_ORDER
 from .trajectory import PiecewisePolynomial
 
+_ORDERS = tuple(QUANTITY_ORDER.values())
 OVERFLOW_MESSAGE = "the result overflows floating point (non-finite numbers); rescale the units of times or positions"
 
 
@@ -19,38 +20,48 @@ def require_finite(trajectory: PiecewisePolynomial) -> None:
         raise SolverFailure(OVERFLOW_MESSAGE)
 
 
-def peaks(trajectory: PiecewisePolynomial) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """{quantity: (signed value (dof,), instant (dof,))} at max |velocity|, |acceleration|, |jerk|."""
-    value, times = trajectory.peaks(tuple(QUANTITY_ORDER.values()))
+def peaks(trajectory: PiecewisePolynomial) -> dict[str, tuple[list[float], list[float]]]:
+    """{quantity: (signed values, instants)} at max |velocity|, |acceleration|, |jerk|: a float per joint each."""
+    value, times = trajectory.peaks(_ORDERS)
+    value, times = value.tolist(), times.tolist()
     return {q: (value[i], times[i]) for i, q in enumerate(QUANTITY_ORDER)}
 
 
 def limits_check(peak: dict, limits: dict[str, np.ndarray]) -> dict | None:
-    """Every (joint, quantity) whose exact peak exceeds its limit, at its worst instant.
-
-    A few numbers per joint: plain floats are quicker than numpy calls here."""
+    """Every (joint, quantity) whose exact peak exceeds its limit, at its worst instant. peak: as from peaks."""
     if not limits:
         return None
     violations = []
     for q, limit in limits.items():
         value, at = peak[q]
-        for j, (v, bound) in enumerate(zip(value.tolist(), limit.tolist())):
+        for j, (v, bound) in enumerate(zip(value, limit.tolist())):
             if abs(v) > bound * (1 + LIMIT_TOLERANCE):
-                violations.append({"joint": j, "quantity": q, "peak": v, "limit": bound, "time": float(at[j])})
+                violations.append({"joint": j, "quantity": q, "peak": v, "limit": bound, "time": at[j]})
     return {"satisfied": not violations, "violations": violations}
 
 
 def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tuple[int, str, float] | None]:
-    """Minimal uniform factor k = max_{j,r} (|peak_r| / limit_r)^(1/r) and the binding (joint, quantity, time)."""
+    """Minimal uniform factor k = max_{j,r} (|peak_r| / limit_r)^(1/r) and the binding (joint, quantity, time).
+
+    peak: as from peaks. A few numbers per joint: plain floats are quicker than numpy calls here."""
     best, binding = 0.0, None
     for q, limit in limits.items():
         value, at = peak[q]
         power = 1.0 / QUANTITY_ORDER[q]
-        for j, (v, bound) in enumerate(zip(value.tolist(), limit.tolist())):
+        for j, (v, bound) in enumerate(zip(value, limit.tolist())):
             k = (abs(v) / bound) ** power
             if k > best:
-                best, binding = k, (j, q, float(at[j]))
+                best, binding = k, (j, q, at[j])
     return best, binding
+
+
+def scaled_peaks(peak: dict, factor: float, start: float) -> dict:
+    """The peaks of the motion scaled by factor about start: values / factor^r at start + factor (t - start)."""
+    out = {}
+    for q, (value, at) in peak.items():
+        divisor = factor ** QUANTITY_ORDER[q]
+        out[q] = ([v / divisor for v in value], [start + factor * (t - start) for t in at])
+    return out
 
 
 def boundary_notes(trajectory: PiecewisePolynomial, knots: np.ndarray | None = None) -> list[str]:
@@ -58,12 +69,12 @@ def boundary_notes(trajectory: PiecewisePolynomial, knots: np.ndarray | None = N
 
     knots: (>=3, m+1, dof) knot states if already computed (trajectory.knot_states(3))."""
     states = trajectory.knot_states(3) if knots is None else knots
-    ends = states[:3, [0, -1]].tolist()  # [position/velocity/acceleration][start/end][joint]: a few numbers
-    threshold = 1e-9 * max(1.0, *(abs(x) for x in ends[0][0] + ends[0][1]))
+    ends = states[:3, :: max(1, states.shape[1] - 1)].tolist()  # [position/velocity/acceleration][start/end][joint]
+    threshold = 1e-9 * max(1.0, *map(abs, ends[0][0]), *map(abs, ends[0][-1]))
     notes = []
     for order, name, power in ((1, "velocity", "k"), (2, "acceleration", "k^2")):
-        for index, end in enumerate(("start", "end")):
-            listed = ", ".join(f"joint {j}: {x:.6g}" for j, x in enumerate(ends[order][index]) if abs(x) > threshold)
-            if listed:
+        for values, end in zip(ends[order], ("start", "end")):
+            if max(map(abs, values)) > threshold:
+                listed = ", ".join(f"joint {j}: {x:.6g}" for j, x in enumerate(values) if abs(x) > threshold)
                 notes.append(f"{end} {name} is non-zero ({listed}); uniform scaling divides it by {power}")
     return notes

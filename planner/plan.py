@@ -6,7 +6,6 @@ parse (pydantic, typed errors) -> family solve (coefficient-space QP) -> exact a
 """
 from __future__ import annotations
 
-import contextlib
 import functools
 import gc
 import math
@@ -19,7 +18,6 @@ from . import analysis
 from .caps import CAPS
 from .errors import InvalidProblem, SolverFailure
 from .families import SOLVERS
-from .qp import QUANTITY_ORDER
 from .schema import PlanProblem
 from .trajectory import PiecewisePolynomial
 
@@ -49,21 +47,22 @@ def parse_problem(body: dict):
 
 def plan(body: dict) -> dict:
     """Solve a plan body (contract v1) and return the response as plain JSON types."""
-    response = solve_problem(parse_problem(body))
-    with paused_gc():
-        return to_json_types(response)
+    problem = parse_problem(body)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        return _solve_problem(problem, lists=True)
 
 
-@contextlib.contextmanager
-def paused_gc():
+class paused_gc:
     """Pause the cyclic garbage collector while building large lists of lists (no cycles are made);
-    for a 10k-knot response its repeated young-generation passes cost more than the building itself."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
+    for a 10k-knot response its repeated young-generation passes cost more than the building itself.
+    A class, not a generator context manager: this runs on every request."""
+
+    def __enter__(self) -> None:
+        self.enabled = gc.isenabled()
+        gc.disable()
+
+    def __exit__(self, *exc) -> None:
+        if self.enabled:
             gc.enable()
 
 
@@ -108,10 +107,10 @@ def solve_problem(problem) -> dict:
     and a non-finite one raises SolverFailure.
     """
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-        return _solve_problem(problem)
+        return _solve_problem(problem, lists=False)
 
 
-def _solve_problem(problem) -> dict:
+def _solve_problem(problem, lists: bool) -> dict:
     trajectory, solver = SOLVERS[problem.method](problem)
     peak = analysis.peaks(trajectory)
     knots = trajectory.knot_states(3)
@@ -140,41 +139,52 @@ def _solve_problem(problem) -> dict:
         if mode == "apply":  # derivatives of order r divide by factor^r; instants stretch about the start
             trajectory = trajectory.scale_time(factor)
             knots = knots * (1.0 / factor) ** np.arange(3.0)[:, None, None]
-            peak = {q: (value / factor ** QUANTITY_ORDER[q], start + factor * (at - start)) for q, (value, at) in peak.items()}
+            peak = analysis.scaled_peaks(peak, factor, start)
     with paused_gc():
-        response = describe(trajectory, problem, peak, knots)
-    if problem.profile_format == "ros":
-        response["samples"] = ros_points(response["samples"], trajectory.start_time, problem.joint_names or [f"joint_{j}" for j in range(trajectory.dof)])
+        response = describe(trajectory, problem, peak, knots, lists)
     response["limits_check"] = analysis.limits_check(peak, limits)
     response["time_scaling"] = scaling
     response["solver"] = solver
     return response
 
 
-def describe(trajectory: PiecewisePolynomial, problem, peak: dict, knots: np.ndarray | None = None) -> dict:
+def describe(trajectory: PiecewisePolynomial, problem, peak: dict, knots: np.ndarray | None = None, lists: bool = False) -> dict:
     """Coefficients, knots, peaks and samples of a trajectory in the problem's basis.
 
-    knots: (3, m+1, dof) position/velocity/acceleration at the breaks, if already computed. Raises
+    peak: as from analysis.peaks; knots: (3, m+1, dof) position/velocity/acceleration at the breaks, if
+    already computed; lists: plain lists instead of numpy arrays (for JSON without numpy support). Raises
     SolverFailure when a number would not be finite (see check_finite)."""
     coefficients = trajectory.coefficients_in(problem.basis)
-    check_finite(trajectory, coefficients)
+    check_finite(trajectory, coefficients, problem.basis)
     breaks = trajectory.breaks
     bounds = breaks.tolist()
     m, _, width = coefficients.shape
+    if lists:
+        coefficients = coefficients.tolist()
     if not trajectory.mixed_degrees:
         degrees = [width - 1] * m
-        per_segment = list(coefficients)  # views, one per segment
+        per_segment = list(coefficients)  # one per segment (views of an array)
     else:  # mixed degrees (4-3-4): trim the zero padding
         degrees = trajectory.degrees.tolist()
-        per_segment = [coefficients[i, :, : d + 1] for i, d in enumerate(degrees)]
+        per_segment = [[row[: d + 1] for row in c] if lists else c[:, : d + 1] for c, d in zip(coefficients, degrees)]
     segments = [
         {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c}
         for i, (d, c) in enumerate(zip(degrees, per_segment))
     ]
     times = sample_times(problem, bounds[0], bounds[-1])
-    sampled = trajectory.evaluate_orders(times, 4)
+    sampled = trajectory.sample(times, 4)
     if knots is None:
         knots = trajectory.knot_states(3)
+    if problem.profile_format == "ros":
+        samples = ros_points(times, sampled, trajectory.start_time, problem.joint_names or [f"joint_{j}" for j in range(trajectory.dof)])
+    elif lists:
+        samples = {"time": times.tolist(), "position": sampled[0].tolist(), "velocity": sampled[1].tolist(),
+                   "acceleration": sampled[2].tolist(), "jerk": sampled[3].tolist()}
+    else:
+        samples = {"time": times, "position": sampled[0], "velocity": sampled[1], "acceleration": sampled[2], "jerk": sampled[3]}
+    if lists:
+        knots = knots.tolist()
+        breaks = bounds
     return {
         "method": problem.method,
         "dof": trajectory.dof,
@@ -184,19 +194,21 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict, knots: np.nda
         "segments": segments,
         "knots": {"time": breaks, "position": knots[0], "velocity": knots[1], "acceleration": knots[2]},
         "peaks": {
-            q: [{"joint": j, "value": v, "time": t} for j, (v, t) in enumerate(zip(value.tolist(), at.tolist()))]
+            q: [{"joint": j, "value": v, "time": t} for j, (v, t) in enumerate(zip(value, at))]
             for q, (value, at) in peak.items()
         },
-        "samples": {"time": times, "position": sampled[0], "velocity": sampled[1], "acceleration": sampled[2], "jerk": sampled[3]},
+        "samples": samples,
     }
 
 
-def ros_points(samples: dict, start: float, joint_names: list[str]) -> dict:
-    """Samples as trajectory_msgs/JointTrajectory: joint_names and points with time_from_start {sec, nanosec}."""
-    offset = samples["time"] - start
-    nanoseconds = np.rint(offset * 1e9).astype(np.int64)
+def ros_points(times: np.ndarray, sampled: np.ndarray, start: float, joint_names: list[str]) -> dict:
+    """Samples as trajectory_msgs/JointTrajectory: joint_names and points with time_from_start {sec, nanosec}.
+
+    times: (T,) [s]; sampled: (>=3, T, dof) position, velocity, acceleration at them."""
+    nanoseconds = np.rint((times - start) * 1e9).astype(np.int64)
     sec, nanosec = np.divmod(nanoseconds, 1_000_000_000)
-    position, velocity, acceleration = samples["position"].tolist(), samples["velocity"].tolist(), samples["acceleration"].tolist()
+    position, velocity, acceleration = sampled[0].tolist(), sampled[1].tolist(), sampled[2].tolist()
+    sec, nanosec = sec.tolist(), nanosec.tolist()
     return {
         "joint_names": list(joint_names),
         "points": [
@@ -204,36 +216,23 @@ def ros_points(samples: dict, start: float, joint_names: list[str]) -> dict:
                 "positions": position[i],
                 "velocities": velocity[i],
                 "accelerations": acceleration[i],
-                "time_from_start": {"sec": int(sec[i]), "nanosec": int(nanosec[i])},
+                "time_from_start": {"sec": sec[i], "nanosec": nanosec[i]},
             }
-            for i in range(offset.size)
+            for i in range(times.size)
         ],
     }
 
 
-def check_finite(trajectory: PiecewisePolynomial, coefficients: np.ndarray) -> None:
+def check_finite(trajectory: PiecewisePolynomial, coefficients: np.ndarray, basis: str) -> None:
     """Raise SolverFailure if a number of the response would be NaN or infinite (overflow in the user's units).
 
     Every sample, knot state and peak is a derivative polynomial evaluated at tau in [0, 1], so it is
     bounded by n max |derivative coefficient|: when that bound is finite, so is every such number. The
-    returned coefficients (local or absolute basis) must be finite too. max and min make no temporaries;
-    a NaN fails every comparison."""
+    normalized and local coefficients are derivative coefficients divided by factorials, within the same
+    bound; absolute ones are checked themselves. A NaN fails every comparison."""
     stack = trajectory.derivative_stack()
-    evaluated = sys.float_info.max / stack.shape[0]
-    extremes = (float(stack.max()), float(stack.min()))
-    returned = (float(coefficients.max()), float(coefficients.min()))
-    if not (all(abs(x) <= evaluated for x in extremes) and all(abs(x) <= sys.float_info.max for x in returned)):
+    finite = float(np.abs(stack).max()) <= sys.float_info.max / stack.shape[0]
+    if finite and basis == "absolute":
+        finite = float(np.abs(coefficients).max()) <= sys.float_info.max
+    if not finite:
         raise SolverFailure("the result overflows floating point (non-finite numbers); rescale the units of times or positions")
-
-
-def to_json_types(response: dict) -> dict:
-    """The response of solve_problem with its numpy arrays as lists: breaks, the segments' coefficients,
-    the knots and the samples (ros points are lists already)."""
-    out = dict(response)
-    out["breaks"] = response["breaks"].tolist()
-    out["segments"] = [{**s, "coefficients": s["coefficients"].tolist()} for s in response["segments"]]
-    out["knots"] = {k: v.tolist() for k, v in response["knots"].items()}
-    samples = response["samples"]
-    if "points" not in samples:
-        out["samples"] = {k: v.tolist() for k, v in samples.items()}
-    return out

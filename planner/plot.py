@@ -81,10 +81,9 @@ def _colors(dof: int) -> list:
     return [cmap(j % cmap.N) for j in range(dof)]
 
 
-def _joint_columns(peak_speed: np.ndarray) -> bool:
+def _joint_columns(peak_speed: list[float]) -> bool:
     """True when the joints should get a column each (their scales differ too much for one axis)."""
-    dof = peak_speed.size
-    if not 2 <= dof <= 4:
+    if not 2 <= len(peak_speed) <= 4:
         return False
     speed = np.abs(peak_speed)
     return speed.min() > 0 and speed.max() / speed.min() > PER_JOINT_COLUMNS_SPREAD or (speed.min() == 0 < speed.max())
@@ -187,7 +186,7 @@ def draw_plan(problem, trajectory: PiecewisePolynomial, jerk: bool = False, titl
     return fig
 
 
-def _most_loaded(values: np.ndarray, limit: np.ndarray | None) -> int:
+def _most_loaded(values: list[float], limit: np.ndarray | None) -> int:
     load = np.abs(values) / limit if limit is not None else np.abs(values)
     return int(np.argmax(load))
 

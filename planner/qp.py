@@ -167,6 +167,19 @@ class _Layout:
         return self.offsets[segments][:, None] + _ARANGE[None, : self.width], w
 
 
+class _Dense(NamedTuple):
+    """Plan of the dense path (see _Structure.dense), for E h-dependent entries and `count` value rows."""
+
+    n: int
+    template: np.ndarray  # (n * n,) the column-major matrix, 0 at the h-dependent entries
+    index: np.ndarray  # (E,) flat places of the h-dependent entries
+    base: np.ndarray  # (E,) their base weights
+    segment: np.ndarray  # (E + count,) the other segment of each entry, then the segment of each value row
+    side: np.ndarray  # (E,) the segment of each entry's own column
+    power: np.ndarray  # (E + count,) the order of each entry's row, then of each value row (float: pow() skips a cast)
+    free: tuple  # (rows, columns - dof) of the unit right-hand sides of the free parameters
+
+
 class _Structure:
     """The interval-independent part of a set of conditions: which rows there are, their sparsity and base
     weights, and how entries and right-hand sides scale with the interval lengths h. Cached per problem
@@ -252,12 +265,13 @@ class _Structure:
         values[index] *= np.minimum(h[other] / h[side], 1.0) ** order
         return values
 
-    def dense(self):
+    def dense(self) -> "_Dense":
         """Plan of the dense path. Its unknowns are the zero-padded (m, width) coefficients, a padding
         coefficient fixed to 0 by a row of its own; its rows come in the order value rows, parameter rows,
         then the rest, so the right-hand side is [values * h^order; identity; 0]. The matrix is stored
-        column-major as a flat template of the entries that do not depend on h, with the flat places,
-        base weights and scaling of those that do."""
+        column-major as a flat template of the entries that do not depend on h, with the flat places and
+        base weights of those that do; their scaling min(h_other / h_side, 1)^order and the values'
+        h^order come from one vector of powers."""
         if self._dense is None:
             layout = self.layout
             rows, cols, base, (index, side, other, order) = self.entries()
@@ -278,7 +292,11 @@ class _Structure:
             flat = cols * n + rows  # column-major: the matrix goes to LAPACK without a copy
             template = np.zeros(n * n)
             np.add.at(template, flat[fixed], base[fixed])  # sums the entries of a segment matched with itself
-            self._dense = (n, template, flat[index], base[index], side, other, order)
+            count, free = self.value_rows.size, self.free.size
+            self._dense = _Dense(
+                n, template, flat[index], base[index], np.concatenate([other, self.value_segment]), side,
+                np.concatenate([order, self.value_order]).astype(float), (count + np.arange(free), np.arange(free)),
+            )
         return self._dense
 
     # ----- the knot-state form -----
@@ -497,13 +515,17 @@ class CoefficientSpace:
                 _STRUCTURES[self._key] = structure
         return structure
 
+    def _write_values(self, structure: _Structure, values: np.ndarray) -> np.ndarray:
+        """values (value rows, dof), filled with the values of the _VALUE blocks in row order (unscaled)."""
+        for place, v in zip(structure.value_places, self._values):  # (count, dof), (dof,) or a number: broadcast
+            values[place] = v
+        return values
+
     def _right_hand_sides(self, structure: _Structure) -> np.ndarray:
         """(n_rows, dof + free): the values, scaled by h^order, then a unit column per free parameter."""
         right = np.zeros((structure.n_rows, self.dof + structure.free.size))
         if self._values:
-            values = np.empty((structure.value_rows.size, self.dof))
-            for place, v in zip(structure.value_places, self._values):  # (count, dof), (dof,) or a number: broadcast
-                values[place] = v
+            values = self._write_values(structure, np.empty((structure.value_rows.size, self.dof)))
             right[structure.value_rows, : self.dof] = values * (self.h[structure.value_segment] ** structure.value_order)[:, None]
         if structure.free.size:
             right[structure.free, self.dof + np.arange(structure.free.size)] = 1.0
@@ -534,24 +556,30 @@ class CoefficientSpace:
 
     def _dense_solve(self, structure: _Structure) -> np.ndarray:
         """(m, dof + free, width) coefficients through LAPACK gesv on the dense plan of the structure."""
-        n, template, index, base, side, other, order = structure.dense()
-        h, dof, free, count = self.h, self.dof, structure.free.size, structure.value_rows.size
+        n, template, index, base, segment, side, power, free = structure.dense()
+        h, dof, scaled, count = self.h, self.dof, index.size, segment.size - index.size
+        factor = h[segment]  # (E + count,) min(h_other / h_side, 1)^order for the entries, h^order for the value rows
+        if scaled:
+            ratio = factor[:scaled]
+            ratio /= h[side]
+            np.minimum(ratio, 1.0, out=ratio)
+        factor **= power
         matrix = template.copy()
-        if index.size:
-            matrix[index] = base * np.minimum(h[other] / h[side], 1.0) ** order
+        if scaled:
+            matrix[index] = base * factor[:scaled]
         matrix = matrix.reshape(n, n).T  # the column-major matrix
-        right = np.zeros((n, dof + free))
-        values = right[:count, :dof]
-        for place, v in zip(structure.value_places, self._values):  # (count, dof), (dof,) or a number: broadcast
-            values[place] = v
-        values *= (h[structure.value_segment] ** structure.value_order)[:, None]
-        if free:
-            right[count + np.arange(free), dof + np.arange(free)] = 1.0
+        right = np.zeros((n, dof + free[0].size))
+        values = self._write_values(structure, right[:count, :dof])
+        values *= factor[scaled:, None]
+        if free[0].size:
+            right[:, dof:][free] = 1.0
         _, _, x, info = dgesv(matrix, right)
         if info > 0:
             raise SolverFailure(SINGULAR)
-        _check_residual(matrix @ x - right, np.abs(right).max())
-        return x.T.reshape(dof + free, self._layout.m, self.width).transpose(1, 0, 2)
+        residual = matrix.dot(x)  # .dot: half the call overhead of @ on small arrays
+        residual -= right
+        _check_residual(residual, right)
+        return x.T.reshape(right.shape[1], self._layout.m, self.width).transpose(1, 0, 2)
 
     def _padded(self, x: np.ndarray) -> np.ndarray:
         """(m, columns, width) zero-padded coefficients from stacked unknowns x (n_vars, columns)."""
@@ -608,7 +636,8 @@ class CoefficientSpace:
         hn = self._cost_times(null, cost_order)
         reduced = null.T @ hn
         linear = hn.T @ x0
-        if np.linalg.cond(reduced) > 1e12:
+        singular = np.linalg.svd(reduced, compute_uv=False)  # np.linalg.cond without its wrapper: s_max / s_min, infinite for s_min = 0
+        if not singular[-1] > 0 or singular[0] / singular[-1] > 1e12:
             raise InvalidProblem(
                 f"the cost (order {cost_order} derivative) does not determine the free boundary values; "
                 "choose a higher-order cost or fix more boundary values"
@@ -678,10 +707,15 @@ class CoefficientSpace:
         return sparse.vstack(blocks, format="csr"), orders
 
 
-def _check_residual(residual: np.ndarray, right_max: float, columns: int = 1) -> None:
-    """Raise SolverFailure when a residual exceeds RESIDUAL_TOLERANCE of the largest right-hand side
-    (right_max; times the column count for the residual of summed columns). A non-finite one fails too."""
-    if not (np.abs(residual).max() <= RESIDUAL_TOLERANCE * max(1.0, right_max) * columns):  # NaN compares False
+def _check_residual(residual: np.ndarray, right, columns: int = 1) -> None:
+    """Raise SolverFailure when a residual exceeds RESIDUAL_TOLERANCE of the largest right-hand side (right:
+    the right-hand sides, or their largest magnitude), at least 1, times the column count (for the residual
+    of summed columns). A non-finite one fails too."""
+    worst = np.abs(residual).max()
+    if worst <= RESIDUAL_TOLERANCE * columns:  # within the bound whatever the right-hand sides: they need no measuring
+        return
+    largest = right if np.ndim(right) == 0 else np.abs(right).max()
+    if not (worst <= RESIDUAL_TOLERANCE * max(1.0, largest) * columns):  # NaN compares False
         raise SolverFailure(NUMERICALLY_SINGULAR)
 
 
@@ -703,7 +737,7 @@ def _sparse_solve(n: int, rows, cols, vals, right) -> np.ndarray:
         solution = sparse_linalg.splu(matrix).solve(right)
     except RuntimeError:
         raise SolverFailure(SINGULAR) from None
-    _check_residual(matrix @ solution - right, np.abs(right).max())
+    _check_residual(matrix @ solution - right, right)
     return solution
 
 
@@ -726,7 +760,7 @@ def _solve_large(n: int, rows, cols, vals, right):
         except np.linalg.LinAlgError:
             raise SolverFailure(SINGULAR) from None
         ones = np.ones(right.shape[1])
-        _check_residual(_banded_residual(banded, lower, upper, solution @ ones, permuted @ ones), np.abs(permuted).max(), right.shape[1])
+        _check_residual(_banded_residual(banded, lower, upper, solution @ ones, permuted @ ones), permuted, right.shape[1])
         return solution, "banded-lu"
     return _sparse_solve(n, rows, cols, vals, right), "sparse-lu"
 

@@ -11,10 +11,11 @@ to every joint. Joints are numbered from 0.
 from __future__ import annotations
 
 import math
+from operator import sub
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Field, PrivateAttr, Strict, Tag, model_validator
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Field, Strict, Tag, model_validator
 from pydantic_core import PydanticCustomError
 
 from .caps import CAPS
@@ -50,6 +51,7 @@ PositiveJointValues = Annotated[
 StrictInt = Annotated[int, Strict()]
 
 QUANTITIES = ("velocity", "acceleration", "jerk")
+_object_setattr = object.__setattr__  # sets the private slot without BaseModel.__setattr__
 
 
 def _fail(kind: str, message: str) -> PydanticCustomError:
@@ -57,18 +59,23 @@ def _fail(kind: str, message: str) -> PydanticCustomError:
 
 
 def joint_rows(field: str, entries: list) -> np.ndarray:
-    """A list of joint values (numbers, or lists of equal length) as an (N, dof) array."""
+    """A list of validated joint values (numbers, or lists of equal length) as an (N, dof) array."""
+    try:
+        rows = np.array(entries, dtype=float)
+    except ValueError:  # numpy refuses ragged input: say which entry breaks the shape
+        raise _ragged(field, entries) from None
+    return rows[:, None] if rows.ndim == 1 else rows
+
+
+def _ragged(field: str, entries: list) -> PydanticCustomError:
+    """The error for joint values that mix numbers and lists, or lists of different lengths."""
     scalar = [not isinstance(e, list) for e in entries]
-    if all(scalar):
-        return np.asarray(entries, dtype=float).reshape(-1, 1)
     if any(scalar):
         first = scalar.index(not scalar[0])
-        raise _fail("joint_count", f"{field}: entries mix numbers and lists ({field}[0] and {field}[{first}]); use lists of one value per joint everywhere")
+        return _fail("joint_count", f"{field}: entries mix numbers and lists ({field}[0] and {field}[{first}]); use lists of one value per joint everywhere")
     dof = len(entries[0])
-    for i, e in enumerate(entries):
-        if len(e) != dof:
-            raise _fail("joint_count", f"{field}[{i}] has {len(e)} joint values but {field}[0] has {dof}; every entry needs one value per joint")
-    return np.asarray(entries, dtype=float)
+    i, e = next((i, e) for i, e in enumerate(entries) if len(e) != dof)
+    return _fail("joint_count", f"{field}[{i}] has {len(e)} joint values but {field}[0] has {dof}; every entry needs one value per joint")
 
 
 def check_joint_count(field: str, value: Any, dof: int) -> None:
@@ -82,16 +89,23 @@ def broadcast(field: str, value: Any, dof: int) -> np.ndarray:
     if isinstance(value, list):
         check_joint_count(field, value, dof)
         return np.asarray(value, dtype=float)
-    return np.full(dof, float(value))
+    return np.array((float(value),) * dof)  # np.full costs twice as much for a few joints
 
 
 def check_times(times: list[float]) -> np.ndarray:
     """Times as an (N,) array, strictly increasing, no interval below min_interval_fraction of the duration."""
-    steps = [b - a for a, b in zip(times, times[1:])]
+    array = np.array(times, dtype=float)
+    n = len(times)
+    if n > 32:  # numpy's smallest step: its call overhead pays off from a few dozen times on
+        smallest = float((array[1:] - array[:-1]).min())
+    elif n > 1:
+        smallest = min(map(sub, times[1:], times))
+    else:
+        smallest = math.inf  # one time: nothing to order
     duration = times[-1] - times[0]
     shortest = CAPS.min_interval_fraction * duration
-    smallest = min(steps, default=math.inf)  # one time: nothing to order
     if not (smallest > 0 and smallest >= shortest):
+        steps = [b - a for a, b in zip(times, times[1:])]
         i = next((i for i, step in enumerate(steps) if step <= 0), None)
         if i is not None:
             raise _fail("times_order", f"times must be strictly increasing: times[{i + 1}]={float(times[i + 1])!r} <= times[{i}]={float(times[i])!r}")
@@ -101,7 +115,7 @@ def check_times(times: list[float]) -> np.ndarray:
             f"times[{i + 1}]-times[{i}]={float(steps[i])!r} is too close: every interval must be at least "
             f"{CAPS.min_interval_fraction:g} of the duration {float(duration)!r}",
         )
-    return np.array(times, dtype=float)
+    return array
 
 
 class Limits(BaseModel):
@@ -114,7 +128,12 @@ class Limits(BaseModel):
 
 
 class _Problem(BaseModel):
-    """Fields common to every family."""
+    """Fields common to every family.
+
+    The validator leaves the normalized arrays in ``__pydantic_private__`` ("_times", "_positions", "_limits"),
+    which pydantic copies and pickles with the model. They are not declared as PrivateAttr: pydantic would
+    then initialize the private dict of every instance itself, at ~2 us a parse.
+    """
 
     model_config = ConfigDict(extra="forbid")
     limits: Limits | None = Field(None, description="Joint limits to check against (and to scale time to).")
@@ -138,12 +157,7 @@ class _Problem(BaseModel):
         None, description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'."
     )
 
-    _times: np.ndarray = PrivateAttr()
-    _positions: np.ndarray = PrivateAttr()
-    _limits: dict = PrivateAttr(default_factory=dict)
-
-    # --- normalized views, valid after validation (read from the private dict directly: pydantic's
-    # attribute fallback for private attributes costs ~1.5 us per access, on the request's hot path) ---
+    # --- normalized views, valid after validation (read from the private dict, set by _finish) ---
     @property
     def knot_times(self) -> np.ndarray:
         """(N,) knot times [s]."""
@@ -169,30 +183,34 @@ class _Problem(BaseModel):
             return self.time_scaling
         return "report" if self.__pydantic_private__["_limits"] else "none"
 
-    def _finish(self, times: list[float], positions: list) -> None:
-        """Common cross-field checks; families call this from their validators."""
-        private = self.__pydantic_private__  # plain dict: pydantic's private __setattr__ costs ~1 us a field
-        private["_times"] = check_times(times)
+    def _finish(self, times: list[float], positions: list) -> int:
+        """Common cross-field checks, then the normalized arrays; families call this from their validators. Returns dof."""
+        knot_times = check_times(times)
         if len(positions) != len(times):
             raise _fail("count", f"positions has {len(positions)} entries but times has {len(times)}; give one position per time")
-        private["_positions"] = joint_rows("positions", positions)
-        n, dof = private["_positions"].shape
+        knot_positions = joint_rows("positions", positions)
+        n, dof = knot_positions.shape
         if n * dof > CAPS.max_knots_x_joints:
             raise _fail("cap", f"knots x joints = {n}x{dof} = {n * dof} is above the cap {CAPS.max_knots_x_joints}")
-        if self.samples is not None and self.sample_period is not None:
-            raise _fail("samples", "give samples or sample_period, not both")
-        if self.samples is not None and self.samples * dof > CAPS.max_sample_values:
-            raise _fail("cap", f"samples x joints = {self.samples}x{dof} is above the cap {CAPS.max_sample_values}")
-        limits = private["_limits"]
+        samples = self.samples
+        if samples is not None:
+            if self.sample_period is not None:
+                raise _fail("samples", "give samples or sample_period, not both")
+            if samples * dof > CAPS.max_sample_values:
+                raise _fail("cap", f"samples x joints = {samples}x{dof} is above the cap {CAPS.max_sample_values}")
+        limits = {}
         if self.limits is not None:
-            for q in QUANTITIES:
-                value = getattr(self.limits, q)
-                if value is not None:
+            for q, value in self.limits.__dict__.items():  # the fields, in QUANTITIES order
+                if isinstance(value, float):
+                    limits[q] = np.array((value,) * dof)  # broadcast(), inline for the common single number
+                elif value is not None:
                     limits[q] = broadcast(f"limits.{q}", value, dof)
         if self.joint_names is not None and len(self.joint_names) != dof:
             raise _fail("joint_count", f"joint_names has {len(self.joint_names)} names but the problem has {dof} joints")
-        if self.time_scaling in ("report", "apply") and not limits:
+        if not limits and self.time_scaling in ("report", "apply"):
             raise _fail("time_scaling", f"time_scaling '{self.time_scaling}' needs limits (velocity, acceleration or jerk)")
+        _object_setattr(self, "__pydantic_private__", {"_times": knot_times, "_positions": knot_positions, "_limits": limits})
+        return dof
 
     def value_or_free(self, field: str, dof: int) -> np.ndarray | None:
         """A joint-valued boundary field as (dof,), or None when it is null (left free)."""
@@ -213,9 +231,9 @@ class FourThreeFourProblem(_Problem):
 
     @model_validator(mode="after")
     def _validate(self):
-        self._finish(self.times, self.positions)
+        dof = self._finish(self.times, self.positions)
         for f in ("start_velocity", "start_acceleration", "end_velocity", "end_acceleration"):
-            check_joint_count(f, getattr(self, f), self.dof)
+            check_joint_count(f, getattr(self, f), dof)
         return self
 
 
@@ -234,10 +252,12 @@ class CubicSplineProblem(_Problem):
 
     @model_validator(mode="after")
     def _validate(self):
-        self._finish(self.times, self.positions)
-        for f in ("start_velocity", "end_velocity"):
-            check_joint_count(f, getattr(self, f), self.dof)
-        if self.boundary != "clamped" and ({"start_velocity", "end_velocity"} & self.model_fields_set):
+        dof = self._finish(self.times, self.positions)
+        check_joint_count("start_velocity", self.start_velocity, dof)
+        check_joint_count("end_velocity", self.end_velocity, dof)
+        if self.boundary == "clamped":
+            return self
+        if {"start_velocity", "end_velocity"} & self.model_fields_set:
             raise _fail("boundary", f"start_velocity/end_velocity apply to boundary 'clamped' only, not '{self.boundary}'")
         if self.boundary == "periodic":
             first, last = self.knot_positions[0], self.knot_positions[-1]
@@ -272,11 +292,10 @@ class QuinticProblem(_Problem):
         dof = [len(p) if isinstance(p, list) else 1 for p in (self.start.position, self.goal.position)]
         if dof[0] != dof[1] or isinstance(self.start.position, list) != isinstance(self.goal.position, list):
             raise _fail("joint_count", f"goal.position has {dof[1]} joint values but start.position has {dof[0]}; both need one value per joint")
-        self._finish(self.times, [self.start.position, self.goal.position])
-        for name in ("start", "goal"):
-            state = getattr(self, name)
-            for f in ("velocity", "acceleration"):
-                check_joint_count(f"{name}.{f}", getattr(state, f), self.dof)
+        dof = self._finish(self.times, [self.start.position, self.goal.position])
+        for name, state in (("start", self.start), ("goal", self.goal)):
+            check_joint_count(f"{name}.velocity", state.velocity, dof)
+            check_joint_count(f"{name}.acceleration", state.acceleration, dof)
         return self
 
 
@@ -307,25 +326,32 @@ class ViaPointsProblem(_Problem):
         name = self.minimize or ("acceleration" if self.degree == 3 else "jerk")
         return {"acceleration": 2, "jerk": 3, "snap": 4}[name]
 
+    def _boundary_values(self) -> dict[str, Any]:
+        """{field: value as given, or None (free)} for the four boundary derivatives, unset accelerations resolved."""
+        unset = 0.0 if self.degree == 5 else None
+        fields_set = self.model_fields_set
+        return {
+            "start_velocity": self.start_velocity,
+            "end_velocity": self.end_velocity,
+            "start_acceleration": self.start_acceleration if "start_acceleration" in fields_set else unset,
+            "end_acceleration": self.end_acceleration if "end_acceleration" in fields_set else unset,
+        }
+
     def boundary_state(self) -> dict[str, np.ndarray | None]:
         """{field: (dof,) or None (free)} for the four boundary derivatives."""
-        out = {}
-        for f in ("start_velocity", "end_velocity", "start_acceleration", "end_acceleration"):
-            if f.endswith("acceleration") and f not in self.model_fields_set:
-                out[f] = np.zeros(self.dof) if self.degree == 5 else None
-            else:
-                out[f] = self.value_or_free(f, self.dof)
-        return out
+        dof = self.dof
+        return {f: None if v is None else broadcast(f, v, dof) for f, v in self._boundary_values().items()}
 
     @model_validator(mode="after")
     def _validate(self):
-        self._finish(self.times, self.positions)
-        state = self.boundary_state()
+        dof = self._finish(self.times, self.positions)
+        given = {f: v for f, v in self._boundary_values().items() if v is not None}
+        for f, value in given.items():
+            check_joint_count(f, value, dof)
         m = len(self.times) - 1
-        n_cons = 2 * m + (self.degree - 1) * (m - 1) + sum(v is not None for v in state.values())
+        n_cons = 2 * m + (self.degree - 1) * (m - 1) + len(given)
         n_vars = (self.degree + 1) * m
         if n_cons > n_vars:
-            given = [f for f, v in state.items() if v is not None]
             raise _fail(
                 "over_determined",
                 f"via_points degree {self.degree} has {n_vars} coefficients per joint but {n_cons} conditions with "

@@ -13,7 +13,7 @@ segment and joint at once: the same few dozen numpy calls for 3 segments or for 
 from __future__ import annotations
 
 from functools import lru_cache
-from math import comb
+from math import comb, factorial
 
 import numpy as np
 
@@ -71,13 +71,19 @@ class PiecewisePolynomial:
         Power first, so that Horner's steps and the gathers for sampling read contiguous blocks."""
         if self._stack is None:
             m, dof, n = self.coefficients.shape
-            stack = np.zeros((n, n, m, dof))
-            stack[:, 0] = self.coefficients.transpose(2, 0, 1)
-            if n > 1:  # d/dt of sum c_k tau^k = sum k c_k tau^(k-1) / h
-                inverse_h = np.repeat(1.0 / self.intervals, dof).reshape(m, dof)  # full, not broadcast: numpy's
-                factors = _ramp(n - 1)[:, None, None] * inverse_h  # inner loops then run over m * dof, not dof
-                for r in range(1, n):
-                    np.multiply(stack[1 : n - r + 1, r - 1], factors[: n - r], out=stack[: n - r, r])
+            if self.coefficients.size <= 512:  # few coefficients: one gather and two products, [k, r] = c_(k+r) (k+r)!/k! / h^r
+                shift, factors, powers = _derivative_tables(n)
+                stack = self.coefficients.transpose(2, 0, 1).take(shift, axis=0)
+                stack *= factors
+                stack *= ((1.0 / self.intervals) ** powers)[:, :, None]
+            else:  # many: one differentiation at a time, each a product over contiguous (m, dof) blocks
+                stack = np.zeros((n, n, m, dof))
+                stack[:, 0] = self.coefficients.transpose(2, 0, 1)
+                if n > 1:  # d/dt of sum c_k tau^k = sum k c_k tau^(k-1) / h
+                    inverse_h = np.repeat(1.0 / self.intervals, dof).reshape(m, dof)  # full, not broadcast: numpy's
+                    factors = _ramp(n - 1)[:, None, None] * inverse_h  # inner loops then run over m * dof, not dof
+                    for r in range(1, n):
+                        np.multiply(stack[1 : n - r + 1, r - 1], factors[: n - r], out=stack[: n - r, r])
             self._stack = stack
         return self._stack
 
@@ -100,11 +106,12 @@ class PiecewisePolynomial:
             slack = 1e-12 * (end - start)
             if float(t.min()) < start - slack or float(t.max()) > end + slack:
                 raise ValueError(f"times must lie in [{start}, {end}]; no extrapolation")
-        index = self.breaks.searchsorted(t, side="right")
-        index -= 1
-        np.maximum(index, 0, out=index)
-        np.minimum(index, self.segment_count - 1, out=index)
-        return index, (t - self.breaks[index]) / self.intervals[index]
+        return self._locate(t)
+
+    def _locate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """locate for times (T,) known to lie within the breaks (up to rounding)."""
+        index = self.breaks[1:-1].searchsorted(t, side="right")  # the interior breaks: already in [0, m-1]
+        return index, (t - self.breaks.take(index)) / self.intervals.take(index)
 
     def __call__(self, t, derivative: int = 0) -> np.ndarray:
         """d^derivative q/dt^derivative at times t (T,): returns (T, dof). Times outside the breaks raise."""
@@ -112,7 +119,10 @@ class PiecewisePolynomial:
 
     def evaluate_orders(self, t, orders: int) -> np.ndarray:
         """(orders, T, dof): derivatives 0..orders-1 at times t, with one segment lookup."""
-        index, tau = self.locate(t)
+        return self._evaluate(*self.locate(t), orders)
+
+    def _evaluate(self, index: np.ndarray, tau: np.ndarray, orders: int) -> np.ndarray:
+        """(orders, T, dof): derivatives 0..orders-1 in segments index (T,) at normalized times tau (T,)."""
         stack = self._powers_first()
         n = stack.shape[0]
         # take, not fancy indexing: its result is C-ordered (n, orders, T, dof), so Horner reads contiguous blocks
@@ -120,6 +130,10 @@ class PiecewisePolynomial:
         if orders > n:  # derivatives above the degree are zero
             values = np.concatenate([values, np.zeros((orders - n,) + values.shape[1:])])
         return values
+
+    def sample(self, times: np.ndarray, orders: int) -> np.ndarray:
+        """evaluate_orders for sample times (T,) made within the breaks (the range check is skipped)."""
+        return self._evaluate(*self._locate(times), orders)
 
     def knot_states(self, orders: int) -> np.ndarray:
         """(orders, m+1, dof): derivatives 0..orders-1 at every break (right segment; the last from the left)."""
@@ -149,18 +163,21 @@ class PiecewisePolynomial:
             return np.concatenate([v for v, _ in parts]), np.concatenate([t for _, t in parts])
         values, tau = self._candidates(orders)  # (R, k, m, dof)
         count, k, m, dof = values.shape
-        flat = np.abs(values).transpose(0, 2, 1, 3).reshape(count, m * k, dof)  # segment-major: earliest first
-        segment, slot = np.divmod(flat.argmax(axis=1), k)  # (R, dof)
-        rows, joints = _indices(count)[:, None], _indices(dof)[None, :]
-        peak = values[rows, slot, segment, joints]
-        times = self.breaks[segment] + tau[rows, slot, segment, joints] * self.intervals[segment]
-        return peak, times
+        best = np.abs(values).transpose(0, 2, 1, 3).reshape(count, m * k, dof).argmax(axis=1)  # segment-major: earliest first
+        segment, slot = np.divmod(best, k)  # (R, dof)
+        index = slot * (m * dof)  # flat places in (R, k, m, dof): take is cheaper than fancy indexing
+        index += segment * dof
+        index += _offsets(count, k * m * dof, dof)
+        times = tau.take(index)
+        times *= self.intervals.take(segment)
+        times += self.breaks.take(segment)
+        return values.take(index), times
 
     def segment_extremes(self, order: int) -> tuple[np.ndarray, np.ndarray]:
         """Candidate values of d^order q/dt^order in every segment and their tau: two (m, dof, k) arrays.
 
         The candidates are tau = 0, 1 and the real roots in [0, 1] of the next derivative (missing roots
-        repeat tau = 0), so max |value| over k is the segment's exact extreme."""
+        repeat an end), so max |value| over k is the segment's exact extreme."""
         values, tau = self._candidates((order,))
         return values[0].transpose(1, 2, 0), tau[0].transpose(1, 2, 0)
 
@@ -227,6 +244,26 @@ class PiecewisePolynomial:
 
 
 @lru_cache(maxsize=16)
+def _derivative_tables(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For n coefficients: the (n, n) index k + r (clipped), the (n, n, 1, 1) factors (k+r)!/k! (0 where
+    k + r >= n) and the (n, 1) powers r, of [k, r] = c_(k+r) (k+r)!/k! / h^r."""
+    k, r = np.arange(n)[:, None], np.arange(n)[None, :]
+    factors = np.array([[factorial(a + b) // factorial(a) if a + b < n else 0 for b in range(n)] for a in range(n)], dtype=float)
+    tables = (np.minimum(k + r, n - 1), factors[:, :, None, None], np.arange(float(n))[:, None])
+    for table in tables:
+        table.flags.writeable = False
+    return tables
+
+
+@lru_cache(maxsize=64)
+def _offsets(count: int, stride: int, dof: int) -> np.ndarray:
+    """(count, dof) flat offsets r * stride + j."""
+    offsets = np.arange(count)[:, None] * stride + np.arange(dof)
+    offsets.flags.writeable = False
+    return offsets
+
+
+@lru_cache(maxsize=16)
 def _ramp(count: int) -> np.ndarray:
     """[1, 2, ..., count]: the factors of one differentiation of ascending coefficients."""
     ramp = np.arange(1.0, count + 1.0)
@@ -268,13 +305,13 @@ def _unit_roots(c: np.ndarray, missing: float) -> np.ndarray:
 
     Closed forms up to degree 2, and for degree 3 in batches of 64 or more; batched companion-matrix
     eigenvalues otherwise (numpy's per-call cost makes them cheaper for few cubics). Roots outside [0, 1] (and absent
-    ones) are `missing`. A polynomial whose leading coefficient vanishes drops a degree: the linear and
+    ones) are `missing`; with missing = 0.0 (candidates for extremes) they move to the nearer end instead. A polynomial whose leading coefficient vanishes drops a degree: the linear and
     quadratic formulas do that by themselves (the root at infinity falls outside [0, 1]), the cubic and
     the eigenvalues hand such rows down explicitly. Extra candidates are harmless to a caller looking for
     extremes: where a double root is near, its real part is kept."""
     d = c.shape[0] - 1
     if d == 1:
-        roots = (c[0] / -c[1])[None]
+        roots = np.negative(c[0] / c[1])[None]
     elif d == 2:
         roots = _quadratic_roots(c[0], c[1], c[2])
     elif d == 3 and c[0].size >= 64:  # the closed form wins on large batches, eigenvalues on small ones
@@ -295,8 +332,8 @@ def _unit_roots(c: np.ndarray, missing: float) -> np.ndarray:
         else:
             roots = _eigenvalue_roots(rows)
         roots = roots.reshape((d,) + c.shape[1:])
-    if missing == 0.0:  # candidates for extremes: a root outside (0, 1) adds nothing to the ends
-        return np.where((roots > 0.0) & (roots < 1.0), roots, 0.0)
+    if missing == 0.0:  # candidates for extremes: a root outside [0, 1] (or NaN, absent) moves to an end, adding nothing
+        return np.fmax(np.fmin(roots, 1.0), 0.0)  # fmin/fmax take the number where the other is NaN
     inside = (roots >= -1e-12) & (roots <= 1 + 1e-12)
     return np.where(inside, np.minimum(np.maximum(roots, 0.0), 1.0), missing)
 

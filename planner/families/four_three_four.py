@@ -11,18 +11,10 @@ from ..schema import FourThreeFourProblem
 
 
 def solve(problem: FourThreeFourProblem):
-    q, dof = problem.knot_positions, problem.dof
-    space = CoefficientSpace(problem.knot_times, [4, 3, 4], dof, structure=("four_three_four",))
-    space.condition(0, 0, 0, q[0])
+    space = CoefficientSpace(problem.knot_times, [4, 3, 4], problem.dof, structure=("four_three_four",))
+    space.through_knots(problem.knot_positions, continuity=2)  # the positions at both ends of each segment, C2 at t1 and t2
     space.condition(0, 0, 1, problem.start_velocity)
     space.condition(0, 0, 2, problem.start_acceleration)
-    for segment in range(3):
-        if segment:
-            space.condition(segment, 0, 0, q[segment])
-        space.condition(segment, 1, 0, q[segment + 1])
-        if segment < 2:
-            space.match(segment, 1, segment + 1, 0, 1)
-            space.match(segment, 1, segment + 1, 0, 2)
     space.condition(2, 1, 1, problem.end_velocity)
     space.condition(2, 1, 2, problem.end_acceleration)
     return space.solve(cost_order=2)

@@ -6,11 +6,10 @@ from ..schema import QuinticProblem
 
 
 def solve(problem: QuinticProblem):
-    dof = problem.dof
-    space = CoefficientSpace(problem.knot_times, 5, dof, structure=("quintic",))
-    for tau, name in ((0, "start"), (1, "goal")):
-        state = getattr(problem, name)
-        space.condition(0, tau, 0, problem.knot_positions[tau])
+    q = problem.knot_positions
+    space = CoefficientSpace(problem.knot_times, 5, problem.dof, structure=("quintic",))
+    for tau, state in ((0, problem.start), (1, problem.goal)):
+        space.condition(0, tau, 0, q[tau])
         space.condition(0, tau, 1, state.velocity)
         space.condition(0, tau, 2, state.acceleration)
     return space.solve(cost_order=3)
