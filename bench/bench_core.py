@@ -58,7 +58,20 @@ def seed_001_case():
         spline = CubicSpline(times, positions, bc_type=((1, 0.0), (1, 0.0)))
         return [spline(sample_times, nu) for nu in range(4)]
 
-    return lambda: planner.plan(SEED_001), peer, peer_with_jerk
+    def peer_same_work():  # ... plus what plan returns besides: knot states, exact peaks, all as Python lists
+        spline = CubicSpline(times, positions, bc_type=((1, 0.0), (1, 0.0)))
+        samples = [spline(sample_times, nu).tolist() for nu in range(4)]
+        knots = [spline(times, nu).tolist() for nu in range(3)]
+        peaks = []
+        for nu in (1, 2, 3):  # extremes at the breaks and the roots of the next derivative (jerk: piecewise constant)
+            derivative = spline.derivative(nu)
+            candidates = times if nu == 3 else np.union1d(times, derivative.derivative().roots(extrapolate=False))
+            values = derivative(candidates)
+            best = int(np.abs(values).argmax())
+            peaks.append((float(values[best]), float(candidates[best])))
+        return samples, knots, peaks
+
+    return lambda: planner.plan(SEED_001), peer, peer_with_jerk, peer_same_work
 
 
 def large_spline_case(knots=10_000, joints=7, samples=1_000):
@@ -121,9 +134,10 @@ def quintic_case():
 def main():
     planner.warm_up()
     rows = []
-    ours, peer, peer_with_jerk = seed_001_case()
+    ours, peer, peer_with_jerk, peer_same_work = seed_001_case()
     rows.append(("seed 001 spline plan (limits, 101 samples) / scipy CubicSpline + 3 derivatives at 101 t", *ratio(ours, peer), 1.0, 0.3))
     rows.append(("  same / CubicSpline + 4 derivatives (position to jerk, as our samples)", *ratio(ours, peer_with_jerk), 1.0, 0.3))
+    rows.append(("  same / scipy doing the same work (+ knot states, exact peaks by PPoly roots, lists)", *ratio(ours, peer_same_work), 1.0, 0.3))
     body, problem, peer = large_spline_case()
     rows.append(("10k knots x 7 joints plan (1000 samples) / CubicSpline + 4 derivatives at 1000 t", *ratio(lambda: planner.plan(body), peer, 3, 1.0), 10.0, 3.0))
     rows.append(("  same, solve_problem (validated model, numpy arrays, as served)", *ratio(lambda: planner.solve_problem(problem), peer, 3, 1.0), 10.0, 3.0))

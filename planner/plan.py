@@ -140,43 +140,48 @@ def _solve_problem(problem, lists: bool) -> dict:
             trajectory = trajectory.scale_time(factor)
             knots = knots * (1.0 / factor) ** np.arange(3.0)[:, None, None]
             peak = analysis.scaled_peaks(peak, factor, start)
+    arrays = evaluate(trajectory, problem)
+    del trajectory  # with it goes its derivative table, the largest array, before any list is built
     with paused_gc():
-        response = describe(trajectory, problem, peak, knots, lists)
+        response = describe(problem, arrays, peak, knots, lists)
     response["limits_check"] = analysis.limits_check(peak, limits)
     response["time_scaling"] = scaling
     response["solver"] = solver
     return response
 
 
-def describe(trajectory: PiecewisePolynomial, problem, peak: dict, knots: np.ndarray | None = None, lists: bool = False) -> dict:
-    """Coefficients, knots, peaks and samples of a trajectory in the problem's basis.
-
-    peak: as from analysis.peaks; knots: (3, m+1, dof) position/velocity/acceleration at the breaks, if
-    already computed; lists: plain lists instead of numpy arrays (for JSON without numpy support). Raises
-    SolverFailure when a number would not be finite (see check_finite)."""
+def evaluate(trajectory: PiecewisePolynomial, problem) -> tuple:
+    """The arrays of a response: breaks (m+1,), coefficients (m, dof, n) in the problem's basis, the
+    segments' degrees (a list, or None when all are n - 1), sample times (T,) and samples (4, T, dof) of
+    position to jerk. Raises SolverFailure when a number would not be finite (see check_finite)."""
     coefficients = trajectory.coefficients_in(problem.basis)
     check_finite(trajectory, coefficients, problem.basis)
-    breaks = trajectory.breaks
+    degrees = trajectory.degrees.tolist() if trajectory.mixed_degrees else None
+    times = sample_times(problem, trajectory.start_time, trajectory.end_time)
+    return trajectory.breaks, coefficients, degrees, times, trajectory.sample(times, 4)
+
+
+def describe(problem, arrays: tuple, peak: dict, knots: np.ndarray, lists: bool = False) -> dict:
+    """The response body: coefficients, knots, peaks and samples in the problem's basis and profile format.
+
+    arrays: as from evaluate; peak: as from analysis.peaks; knots: (3, m+1, dof) position/velocity/
+    acceleration at the breaks; lists: plain lists instead of numpy arrays (JSON without numpy support)."""
+    breaks, coefficients, degrees, times, sampled = arrays
     bounds = breaks.tolist()
-    m, _, width = coefficients.shape
+    m, dof, width = coefficients.shape
     if lists:
         coefficients = coefficients.tolist()
-    if not trajectory.mixed_degrees:
+    if degrees is None:
         degrees = [width - 1] * m
         per_segment = list(coefficients)  # one per segment (views of an array)
     else:  # mixed degrees (4-3-4): trim the zero padding
-        degrees = trajectory.degrees.tolist()
         per_segment = [[row[: d + 1] for row in c] if lists else c[:, : d + 1] for c, d in zip(coefficients, degrees)]
     segments = [
         {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c}
         for i, (d, c) in enumerate(zip(degrees, per_segment))
     ]
-    times = sample_times(problem, bounds[0], bounds[-1])
-    sampled = trajectory.sample(times, 4)
-    if knots is None:
-        knots = trajectory.knot_states(3)
     if problem.profile_format == "ros":
-        samples = ros_points(times, sampled, trajectory.start_time, problem.joint_names or [f"joint_{j}" for j in range(trajectory.dof)])
+        samples = ros_points(times, sampled, bounds[0], problem.joint_names or [f"joint_{j}" for j in range(dof)])
     elif lists:
         samples = {"time": times.tolist(), "position": sampled[0].tolist(), "velocity": sampled[1].tolist(),
                    "acceleration": sampled[2].tolist(), "jerk": sampled[3].tolist()}
@@ -187,7 +192,7 @@ def describe(trajectory: PiecewisePolynomial, problem, peak: dict, knots: np.nda
         breaks = bounds
     return {
         "method": problem.method,
-        "dof": trajectory.dof,
+        "dof": dof,
         "duration": bounds[-1] - bounds[0],
         "breaks": breaks,
         "basis": problem.basis,
@@ -229,10 +234,11 @@ def check_finite(trajectory: PiecewisePolynomial, coefficients: np.ndarray, basi
     Every sample, knot state and peak is a derivative polynomial evaluated at tau in [0, 1], so it is
     bounded by n max |derivative coefficient|: when that bound is finite, so is every such number. The
     normalized and local coefficients are derivative coefficients divided by factorials, within the same
-    bound; absolute ones are checked themselves. A NaN fails every comparison."""
+    bound; absolute ones are checked themselves. A NaN fails every comparison (and max/min propagate it)."""
     stack = trajectory.derivative_stack()
-    finite = float(np.abs(stack).max()) <= sys.float_info.max / stack.shape[0]
+    bound = sys.float_info.max / stack.shape[0]
+    finite = -bound <= float(stack.min()) and float(stack.max()) <= bound  # max and min make no temporaries
     if finite and basis == "absolute":
-        finite = float(np.abs(coefficients).max()) <= sys.float_info.max
+        finite = -sys.float_info.max <= float(coefficients.min()) and float(coefficients.max()) <= sys.float_info.max
     if not finite:
         raise SolverFailure("the result overflows floating point (non-finite numbers); rescale the units of times or positions")

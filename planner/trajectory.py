@@ -277,7 +277,7 @@ def horner(c: np.ndarray, x: np.ndarray) -> np.ndarray:
     if n == 1:
         return c[0] + np.zeros_like(x)
     result = c[-1] * x
-    if x.shape != result.shape:  # in-place steps against a broadcast x run numpy's slow inner loops
+    if x.shape != result.shape and result.size > 1024:  # in-place steps against a broadcast x run slow inner loops
         x, full = np.empty_like(result), x
         x[...] = full
     for k in range(n - 2, 0, -1):

@@ -19,9 +19,11 @@ def as_ppoly(trajectory, joint):
 
 
 @pytest.mark.parametrize("seed", range(5))
-def test_evaluation_matches_ppoly(seed):
+@pytest.mark.parametrize("segments", [6, 60])  # 108 / 1080 coefficients: the derivative table by one gather / by steps
+def test_evaluation_matches_ppoly(seed, segments):
     rng = np.random.default_rng(seed)
-    trajectory = random_trajectory(rng)
+    trajectory = random_trajectory(rng, m=segments)
+    assert (trajectory.coefficients.size <= 512) == (segments == 6)
     t = np.linspace(trajectory.start_time, trajectory.end_time, 777)
     for joint in range(trajectory.dof):
         reference = as_ppoly(trajectory, joint)
