@@ -61,7 +61,7 @@ class paused_gc:
         self.enabled = gc.isenabled()
         gc.disable()
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *_) -> None:
         if self.enabled:
             gc.enable()
 
