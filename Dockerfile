@@ -26,11 +26,12 @@ RUN groupadd --gid 10001 planner \
     && useradd --no-log-init --uid 10001 --gid 10001 --create-home --shell /usr/sbin/nologin planner
 WORKDIR /home/planner
 
-# Dependency layer: only pyproject.toml's [project].dependencies, so a code change does not reinstall them.
-COPY pyproject.toml /tmp/pyproject.toml
+# Dependency layer: only pyproject.toml's [project].dependencies, so a code change does not reinstall them,
+# at the versions of constraints.txt (the set CI tests), so two builds of one commit get the same packages.
+COPY pyproject.toml constraints.txt /tmp/
 RUN python -c "import tomllib; deps = tomllib.load(open('/tmp/pyproject.toml', 'rb'))['project']['dependencies']; open('/tmp/requirements.txt', 'w').write('\n'.join(deps) + '\n')" \
-    && pip install --no-cache-dir --only-binary=:all: -r /tmp/requirements.txt \
-    && rm /tmp/pyproject.toml /tmp/requirements.txt
+    && pip install --no-cache-dir --only-binary=:all: -r /tmp/requirements.txt -c /tmp/constraints.txt \
+    && rm /tmp/pyproject.toml /tmp/requirements.txt /tmp/constraints.txt
 
 # Source layer: the project itself, without its dependencies (already above), then a check that the
 # installed package imports (the working directory holds no source, so nothing imports from a tree).

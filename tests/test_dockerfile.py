@@ -10,9 +10,13 @@ import shlex
 import shutil
 import subprocess
 import sys
+import tomllib
+from importlib import metadata
 from pathlib import Path
 
 import pytest
+from packaging.requirements import Requirement
+from packaging.utils import canonicalize_name
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 DOCKERFILE = REPOSITORY / "Dockerfile"
@@ -136,3 +140,33 @@ def test_dependency_layer_comes_before_the_source_layer():
 def test_dockerignore_keeps_the_venv_and_git_out():
     patterns = {line.strip() for line in DOCKERIGNORE.read_text(encoding="utf-8").splitlines()}
     assert {".venv", ".git"} <= patterns, patterns
+
+
+def pinned_versions() -> dict[str, str]:
+    """{canonical name: version} of constraints.txt; every line pins one package with ==."""
+    pins = {}
+    for line in (REPOSITORY / "constraints.txt").read_text(encoding="utf-8").splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            requirement = Requirement(line)
+            (specifier,) = requirement.specifier
+            assert specifier.operator == "==", line
+            pins[canonicalize_name(requirement.name)] = specifier.version
+    return pins
+
+
+def test_constraints_pin_every_runtime_dependency_inside_its_range():
+    pins = pinned_versions()
+    dependencies = tomllib.loads((REPOSITORY / "pyproject.toml").read_text(encoding="utf-8"))["project"]["dependencies"]
+    for dependency in map(Requirement, dependencies):
+        name = canonicalize_name(dependency.name)
+        assert name in pins, f"{dependency.name} is not pinned in constraints.txt"
+        assert dependency.specifier.contains(pins[name]), f"constraints.txt pins {name}=={pins[name]}, outside {dependency}"
+
+
+def test_the_image_and_these_tests_use_the_pinned_versions():
+    """The image installs with constraints.txt, and this environment (the README's test command, .ci/run) has
+    exactly those versions, so CI tests what the image runs."""
+    assert any("-c /tmp/constraints.txt" in arguments for arguments in final("RUN")), final("RUN")
+    installed = {name: metadata.version(name) for name in pinned_versions()}
+    assert installed == pinned_versions(), "this environment differs from constraints.txt: install with -c constraints.txt"
