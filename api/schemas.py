@@ -7,9 +7,12 @@ and seconds); ``[..dof]`` is one value per joint, joints numbered from 0.
 """
 from __future__ import annotations
 
+import copy
 from typing import Any, Literal, Union
 
 from pydantic import BaseModel, Field
+
+import problems
 
 Quantity = Literal["velocity", "acceleration", "jerk"]
 
@@ -144,20 +147,16 @@ class Health(BaseModel):
 
 # --- worked examples (the seed problems), shown and runnable in /docs ---
 
-SEED_SPLINE = {
-    "method": "cubic_spline",
-    "times": [1, 2, 2.5, 4],
-    "positions": [45, 90, -45, 45],
-    "limits": {"velocity": 250, "acceleration": 1000},
-}
-SEED_FOUR_THREE_FOUR = {"method": "four_three_four", "times": [0, 2, 4, 6], "positions": [0, 10, 80, 90], "basis": "absolute"}
-SEED_QUINTIC = {
-    "method": "quintic",
-    "times": [0, 3],
-    "start": {"position": [45, -1]},
-    "goal": {"position": [-90, 1]},
-    "limits": {"velocity": [120, 1.8], "acceleration": [150, 2.0]},
-}
+
+def _body(name: str) -> dict:
+    """The request body of a worked problem (problems/<name>.json), as a copy of its own."""
+    return copy.deepcopy(problems.get(name)["body"])
+
+
+
+SEED_SPLINE = _body("min-time-seed-001")
+SEED_FOUR_THREE_FOUR = _body("seed-000-four-three-four")
+SEED_QUINTIC = _body("min-time-seed-003")
 SEED_TIMING_LAW = {
     "method": "quintic",
     "times": [0, 2],

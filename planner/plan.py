@@ -182,11 +182,10 @@ def describe(problem, arrays: tuple, peak: dict, knots: np.ndarray, lists: bool 
     ]
     if problem.profile_format == "ros":
         samples = ros_points(times, sampled, bounds[0], problem.joint_names or [f"joint_{j}" for j in range(dof)])
-    elif lists:
-        samples = {"time": times.tolist(), "position": sampled[0].tolist(), "velocity": sampled[1].tolist(),
-                   "acceleration": sampled[2].tolist(), "jerk": sampled[3].tolist()}
     else:
         samples = {"time": times, "position": sampled[0], "velocity": sampled[1], "acceleration": sampled[2], "jerk": sampled[3]}
+        if lists:
+            samples = {k: v.tolist() for k, v in samples.items()}
     if lists:
         knots = knots.tolist()
         breaks = bounds
@@ -241,4 +240,4 @@ def check_finite(trajectory: PiecewisePolynomial, coefficients: np.ndarray, basi
     if finite and basis == "absolute":
         finite = -sys.float_info.max <= float(coefficients.min()) and float(coefficients.max()) <= sys.float_info.max
     if not finite:
-        raise SolverFailure("the result overflows floating point (non-finite numbers); rescale the units of times or positions")
+        raise SolverFailure(analysis.OVERFLOW_MESSAGE)

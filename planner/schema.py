@@ -201,9 +201,7 @@ class _Problem(BaseModel):
         limits = {}
         if self.limits is not None:
             for q, value in self.limits.__dict__.items():  # the fields, in QUANTITIES order
-                if isinstance(value, float):
-                    limits[q] = np.array((value,) * dof)  # broadcast(), inline for the common single number
-                elif value is not None:
+                if value is not None:
                     limits[q] = broadcast(f"limits.{q}", value, dof)
         if self.joint_names is not None and len(self.joint_names) != dof:
             raise _fail("joint_count", f"joint_names has {len(self.joint_names)} names but the problem has {dof} joints")
@@ -211,11 +209,6 @@ class _Problem(BaseModel):
             raise _fail("time_scaling", f"time_scaling '{self.time_scaling}' needs limits (velocity, acceleration or jerk)")
         _object_setattr(self, "__pydantic_private__", {"_times": knot_times, "_positions": knot_positions, "_limits": limits})
         return dof
-
-    def value_or_free(self, field: str, dof: int) -> np.ndarray | None:
-        """A joint-valued boundary field as (dof,), or None when it is null (left free)."""
-        value = getattr(self, field)
-        return None if value is None else broadcast(field, value, dof)
 
 
 class FourThreeFourProblem(_Problem):

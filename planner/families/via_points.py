@@ -21,7 +21,7 @@ def solve(problem: ViaPointsProblem):
     q, dof, degree = problem.knot_positions, problem.dof, problem.degree
     m = q.shape[0] - 1
     state = problem.boundary_state()
-    free = tuple([state[f] is None for f in BOUNDARY])
+    free = tuple(state[f] is None for f in BOUNDARY)
     space = CoefficientSpace(problem.knot_times, degree, dof, structure=("via_points", m, degree, free))
     space.through_knots(q, continuity=degree - 1)
     missing = (degree + 1) * m - (2 * m + (degree - 1) * (m - 1) + free.count(False))
