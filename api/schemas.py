@@ -14,9 +14,10 @@ from pydantic import BaseModel, Field
 
 import problems
 from planner.families import MethodName
-from planner.limits import QUANTITIES
+from planner.limits import POSITION, QUANTITIES
 
 Quantity = Literal[QUANTITIES]
+BoundedQuantity = Literal[(POSITION, *QUANTITIES)]
 
 
 class Segment(BaseModel):
@@ -48,17 +49,30 @@ class Peaks(BaseModel):
     jerk: list[Peak] = Field(description="One entry per joint.")
 
 
+class PositionExtreme(BaseModel):
+    joint: int = Field(description="Joint index.")
+    min: float = Field(description="Exact minimum position over the motion (from the roots of the velocity and the segment ends).")
+    min_time: float = Field(description="Instant of the minimum (s).")
+    max: float = Field(description="Exact maximum position.")
+    max_time: float = Field(description="Instant of the maximum (s).")
+
+
 class Violation(BaseModel):
     joint: int
-    quantity: Quantity
-    peak: float = Field(description="Signed exact peak.")
-    limit: float = Field(description="The limit it exceeds.")
+    quantity: BoundedQuantity
+    peak: float = Field(
+        description="Signed exact peak; for position, the exact extreme beyond its bound (the minimum below min, the maximum above max)."
+    )
+    limit: float = Field(description="The limit it exceeds; for position, the bound it leaves (min or max).")
     time: float = Field(description="Instant of the peak (s).")
 
 
 class LimitsCheck(BaseModel):
-    satisfied: bool = Field(description="True when every exact peak is within its limit.")
+    satisfied: bool = Field(description="True when every exact peak is within its limit and every position within its bounds.")
     violations: list[Violation]
+    sources: dict[BoundedQuantity, Literal["body", "robot"]] | None = Field(
+        None, description="With a `robot` only: where each limit that applies comes from (the body's `limits`, or the robot's)."
+    )
 
 
 class Binding(BaseModel):
@@ -73,7 +87,10 @@ class TimeScaling(BaseModel):
     duration: float = Field(description="Duration of the scaled trajectory (s).")
     binding: Binding | None = Field(description="What binds the factor; null when the motion is stationary.")
     applied: bool = Field(description="True when the returned trajectory is the scaled one (time_scaling 'apply').")
-    notes: list[str] = Field(description="Side effects, e.g. non-zero boundary velocities divided by the factor.")
+    notes: list[str] = Field(
+        description="Side effects, e.g. non-zero boundary velocities divided by the factor, and each position outside its bounds: "
+        "uniform scaling cannot fix it."
+    )
 
 
 class ColumnSamples(BaseModel):
@@ -110,6 +127,37 @@ class SolverInfo(BaseModel):
     solve_time_s: float = Field(description="Wall time of the solve (s).")
 
 
+class SingularEvent(BaseModel):
+    start_time: float = Field(description="First sample instant of the run below the threshold (s).")
+    end_time: float = Field(description="Last sample instant of the run (s).")
+    minimum: float = Field(description="Smallest sigma_min(J) in the run.")
+    time: float = Field(description="Its instant (s).")
+
+
+class SingularityReport(BaseModel):
+    sigma_min: float = Field(description="Smallest singular value of the task Jacobian along the motion (refined between samples).")
+    time: float = Field(description="Its instant (s).")
+    threshold: float = Field(description="sigma_min below this is reported singular.")
+    refined: bool = Field(description="True when the minimum was located between the samples.")
+    events: list[SingularEvent] = Field(description="Runs of instants where sigma_min < threshold.")
+    samples: list[float] = Field(description="sigma_min(J) at each sample instant.")
+
+
+class TaskSpace(BaseModel):
+    """The task path of a joint plan by forward kinematics (bodies with a robot only)."""
+
+    task: Literal["planar", "planar_position", "position", "pose"] = Field(
+        description="planar (x, y, phi) for a planar robot of 3+ joints, planar_position (x, y) for a planar 2-joint robot, else pose."
+    )
+    time: list[float] = Field(description="The sample instants (s), as in samples.")
+    position: list[list[float]] = Field(description="Tip position x, y, z per sample (m).")
+    angle: list[float] | None = Field(None, description="planar: the tip angle phi about the base z axis per sample (rad, unwrapped).")
+    orientation: list[list[float]] | None = Field(None, description="pose: the tip orientation per sample as a unit quaternion.")
+    orientation_format: str | None = Field(None, description="pose: the quaternion's component order.")
+    velocity: list[list[float]] = Field(description="J(q) q' per sample: the task rows of the tip twist (m/s, rad/s).")
+    singularity: SingularityReport
+
+
 class PlanResponse(BaseModel):
     """Contract v1 of POST /v1/plan: exactly what ``planner.plan(body)`` returns."""
 
@@ -121,10 +169,18 @@ class PlanResponse(BaseModel):
     segments: list[Segment]
     knots: Knots
     peaks: Peaks
-    limits_check: LimitsCheck | None = Field(description="null when no limits are given.")
-    time_scaling: TimeScaling | None = Field(description="null without limits or with time_scaling 'none'.")
+    position_extremes: list[PositionExtreme] | None = Field(
+        None,
+        description="With position limits (the body's or the robot's) only: one entry per joint, the exact position extremes and their instants.",
+    )
+    limits_check: LimitsCheck | None = Field(description="null when no limits are given (nor by the robot).")
+    time_scaling: TimeScaling | None = Field(
+        description="null without velocity, acceleration or jerk limits (position bounds alone: scaling does not change positions) "
+        "or with time_scaling 'none'."
+    )
     samples: ColumnSamples | RosSamples
     solver: SolverInfo
+    task_space: TaskSpace | None = Field(None, description="With a robot only: the task path by forward kinematics and its singularities.")
 
 
 class ErrorItem(BaseModel):

@@ -62,6 +62,8 @@ PRELOAD = [
     "ruckig",
     "matplotlib.figure",
     "matplotlib.backends.backend_agg",
+    "planner.task.plot",
+    "planner.task.min_time",
 ]
 """Imported once by the forkserver, so every worker starts with the peers loaded: a fresh worker's first
 TOPP-RA or plot would otherwise spend most of a second importing toppra or matplotlib (the server process
@@ -140,6 +142,26 @@ def _plot(kind: str, body: dict, fmt: str, jerk: bool, time_budget_s: float | No
     return plot.plan_figure(body, fmt, jerk=jerk)
 
 
+def _task_plan(request, time_budget_s: float | None = None) -> bytes:
+    from api.responses import dumps
+    from planner.task import solve_task_plan
+
+    return dumps(solve_task_plan(request).response())
+
+
+def _task_min_time(request, time_budget_s: float | None = None) -> bytes:
+    from api.responses import dumps
+    from planner.task.min_time import solve_task_min_time
+
+    return dumps(solve_task_min_time(request, time_budget_s=time_budget_s))
+
+
+def _task_plot(request, fmt: str, time_budget_s: float | None = None) -> bytes:
+    from planner.task.plot import task_plan_figure
+
+    return task_plan_figure(request, fmt)
+
+
 def _sleep(seconds: float, time_budget_s: float | None = None) -> float:
     """A task that only takes time (tests of the deadline machinery)."""
     time.sleep(seconds)
@@ -194,6 +216,9 @@ TASKS: dict[str, Callable[..., Any]] = {
     "plan": _plan,
     "min_time": _min_time,
     "plot": _plot,
+    "task_plan": _task_plan,
+    "task_min_time": _task_min_time,
+    "task_plot": _task_plot,
     "sleep": _sleep,
     "budget": _budget,
     "misbehave": _misbehave,

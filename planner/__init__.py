@@ -20,6 +20,15 @@ from .plan import KnotStates, Peaks, Plan, parse_problem, plan, solve, solve_pro
 from .qp import warm_up
 from .trajectory import PiecewisePolynomial, TimeOutOfRange
 
+
+def task_plan(body):
+    """Plan a task-space path for a robot (``planner.task.task_plan``): a TaskPlan, whose ``response()`` is the JSON of
+    POST /v1/task-plan. Imported on first use: it loads Pinocchio."""
+    from .task import task_plan as plan_task
+
+    return plan_task(body)
+
+
 for _name, _family in FAMILIES.items():  # the named constructors: planner.cubic_spline(times, positions, ...) and so on
     globals()[_name] = _constructor(_family, _family.positional)
 
@@ -35,6 +44,7 @@ __all__ = [
     "warm_up",
     "PiecewisePolynomial",
     "TimeOutOfRange",
+    "task_plan",
     "FAMILIES",
     "PlannerError",
     "InvalidProblem",

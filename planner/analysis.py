@@ -1,8 +1,8 @@
-"""Exact analysis of a trajectory: peaks, the limit check and uniform time scaling.
+"""Exact analysis of a trajectory: peaks, position extremes, the limit check and uniform time scaling.
 
-The results are small typed records (``LimitsCheck``, ``TimeScaling``) held by a ``planner.Plan``; the peaks
-travel as ``{quantity: (signed values, instants)}`` with a float per joint each (plain floats are quicker
-than numpy calls for a few joints, and the JSON contract is built from them directly).
+The results are small typed records (``PositionRange``, ``LimitsCheck``, ``TimeScaling``) held by a
+``planner.Plan``; the peaks travel as ``{quantity: (signed values, instants)}`` with a float per joint each
+(plain floats are quicker than numpy calls for a few joints, and the JSON contract is built from them directly).
 """
 
 from __future__ import annotations
@@ -14,15 +14,37 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidProblem, SolverFailure
-from .limits import LIMIT_TOLERANCE, QUANTITY_ORDER
+from .limits import LIMIT_TOLERANCE, POSITION, QUANTITY_ORDER, position_slack
 from .trajectory import PiecewisePolynomial
 
 _ORDERS = tuple(QUANTITY_ORDER.values())
 
 
 @dataclass(frozen=True)
+class PositionRange:
+    """Exact position extremes per joint over the whole motion: minimum, maximum (dof,) and their instants
+    minimum_time, maximum_time (dof,) [s]. Candidates are every segment's ends and the real roots of its
+    velocity in it; ties go to the earliest segment."""
+
+    minimum: np.ndarray
+    minimum_time: np.ndarray
+    maximum: np.ndarray
+    maximum_time: np.ndarray
+
+    def scaled(self, factor: float, start: float) -> PositionRange:
+        """The extremes of the motion scaled uniformly by factor about start: the same values at start + factor (t - start)."""
+        return PositionRange(self.minimum, start + factor * (self.minimum_time - start), self.maximum, start + factor * (self.maximum_time - start))
+
+    def __repr__(self) -> str:
+        return f"PositionRange(minimum={np.round(self.minimum, 6).tolist()}, maximum={np.round(self.maximum, 6).tolist()})"
+
+
+@dataclass(frozen=True)
 class Violation:
-    """A limit exceeded: joint (index), quantity, the signed exact peak, the limit and the peak's instant [s]."""
+    """A limit exceeded: joint (index), quantity, the signed exact peak, the limit and the peak's instant [s].
+
+    For quantity "position" the peak is the exact extreme beyond its bound (the minimum below min, or the
+    maximum above max) and limit is that bound."""
 
     joint: int
     quantity: str
@@ -96,12 +118,56 @@ def peaks(trajectory: PiecewisePolynomial) -> dict[str, tuple[list[float], list[
     return {q: (value[i], times[i]) for i, q in enumerate(QUANTITY_ORDER)}
 
 
-def limits_check(peak: dict, limits: dict[str, np.ndarray]) -> LimitsCheck | None:
+def position_range(trajectory: PiecewisePolynomial) -> PositionRange:
+    """The exact position extremes of a trajectory per joint (one root pass: the roots of the velocity)."""
+    values, tau = trajectory.segment_extremes(0)  # (m, dof, k)
+    m, dof, k = values.shape
+    values = values.transpose(1, 0, 2).reshape(dof, m * k)  # segment-major: the earliest candidate first
+    tau = tau.transpose(1, 0, 2).reshape(dof, m * k)
+    joints = np.arange(dof)
+    out = []
+    for best in (values.argmin(axis=1), values.argmax(axis=1)):
+        segment = best // k
+        out += [values[joints, best], trajectory.breaks[segment] + tau[joints, best] * trajectory.intervals[segment]]
+    return PositionRange(*out)
+
+
+def position_violations(extremes: PositionRange, bounds: np.ndarray) -> list[Violation]:
+    """The position violations of a motion with these extremes against bounds (2, dof) [min; max]: the
+    minimum below min or the maximum above max by more than planner.limits.position_slack (at the motion's
+    own position scale), joint by joint. A bound may be infinite (none on that side)."""
+    lower, upper = bounds.tolist()
+    scale = np.maximum(np.abs(extremes.minimum), np.abs(extremes.maximum))
+    slack = position_slack(bounds[0], bounds[1], scale).tolist()
+    out = []
+    for j, (low, at_low, high, at_high) in enumerate(
+        zip(extremes.minimum.tolist(), extremes.minimum_time.tolist(), extremes.maximum.tolist(), extremes.maximum_time.tolist())
+    ):
+        if not low >= lower[j] - slack[j]:
+            out.append(Violation(j, POSITION, low, lower[j], at_low))
+        if not high <= upper[j] + slack[j]:
+            out.append(Violation(j, POSITION, high, upper[j], at_high))
+    return out
+
+
+def position_check(trajectory: PiecewisePolynomial, bounds: np.ndarray | None) -> list[Violation]:
+    """The position violations of a motion against bounds (2, dof) [min; max], or [] when bounds is None."""
+    return [] if bounds is None else position_violations(position_range(trajectory), bounds)
+
+
+def position_message(violation: Violation) -> str:
+    """A position violation in words: joint, extreme, instant, the bound it leaves."""
+    side = "below its min" if violation.peak < violation.limit else "above its max"
+    return f"joint {violation.joint} reaches position {violation.peak:.9g} at t={violation.time:.6g}, {side} {violation.limit:.9g} (limits.position)"
+
+
+def limits_check(peak: dict, limits: dict[str, np.ndarray], position: list[Violation] | None = None) -> LimitsCheck | None:
     """Every (joint, quantity) whose exact peak exceeds its limit, at its worst instant; None without limits.
-    peak: as from peaks."""
-    if not limits:
+    peak: as from peaks; position: the position violations (position_violations) when limits.position is
+    given, else None; they are listed first (derivative order 0)."""
+    if not limits and position is None:
         return None
-    violations = []
+    violations = list(position or ())
     for q, limit in limits.items():
         value, at = peak[q]
         for j, (v, bound) in enumerate(zip(value, limit.tolist())):
@@ -156,18 +222,43 @@ def boundary_notes(trajectory: PiecewisePolynomial, knots: np.ndarray | None = N
     return notes
 
 
-def time_scaling(trajectory: PiecewisePolynomial, peak: dict, knots: np.ndarray, limits: dict[str, np.ndarray], applied: bool) -> TimeScaling:
-    """The minimal uniform time scaling of a trajectory to its limits (limits non-empty).
+def position_notes(violations: list[Violation], factor: float, start: float) -> list[str]:
+    """Say that uniform scaling leaves positions unchanged, for each joint whose position leaves its bounds
+    (instants in the planned motion, and in the one scaled by factor about start)."""
+    notes = []
+    for v in violations:
+        side = "below its min" if v.peak < v.limit else "above its max"
+        notes.append(
+            f"joint {v.joint} position {v.peak:.9g} at t={v.time:.6g} (t={start + factor * (v.time - start):.6g} scaled) is {side} "
+            f"{v.limit:.9g}: uniform time scaling does not change positions and cannot fix this (the factor meets the velocity, "
+            "acceleration and jerk limits given, not the position's); move the knots, or with via_points use enforce_limits"
+        )
+    return notes
+
+
+def time_scaling(
+    trajectory: PiecewisePolynomial,
+    peak: dict,
+    knots: np.ndarray,
+    limits: dict[str, np.ndarray],
+    applied: bool,
+    position: list[Violation] | None = None,
+) -> TimeScaling:
+    """The minimal uniform time scaling of a trajectory to its velocity, acceleration and jerk limits (limits
+    non-empty).
 
     peak: as from peaks; knots: (3, m+1, dof) knot states; applied: the scaled motion will be built (its
-    derivatives must stay representable, else InvalidProblem). Raises InvalidProblem (loc limits) when the
-    factor or the scaled times cannot be represented."""
+    derivatives must stay representable, else InvalidProblem); position: the position violations, each
+    noted as not fixable by scaling (positions are unchanged by it). Raises InvalidProblem (loc limits)
+    when the factor or the scaled times cannot be represented."""
     factor, binding = scaling_factor(peak, limits)
     notes = boundary_notes(trajectory, knots)
     if binding is None:  # no motion at all: nothing to scale
         factor = 1.0
         notes.append("the motion is stationary: scaling is undefined, the duration is kept")
     start = trajectory.start_time
+    if position:
+        notes += position_notes(position, factor, start)
     duration = (start + factor * trajectory.duration) - start  # as the scaled breaks give it
     if not math.isfinite(duration) or not math.isfinite(start + duration):
         raise InvalidProblem(

@@ -88,6 +88,8 @@ class Caps(EnvironmentSettings):
     )
     max_min_time_included_samples: int = Field(10_000, description="Sample instants per method of a min-time request with ``include_samples``.")
     max_plot_knots: int = Field(5_000, description="Knots in one plotted problem (the figure, not the planner, is the limit).")
+    max_urdf_chars: int = Field(1_000_000, ge=1, description="Characters of one URDF robot description (a robot given as {urdf, tip}).")
+    max_task_samples: int = Field(10_000, ge=2, description="Sample instants of one task plan, and IK samples along its path (each an IK solve).")
 
 
 CAPS = Caps()

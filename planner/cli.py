@@ -129,6 +129,10 @@ def _plan_summary(problem: dict, result: dict) -> list[str]:
     else:
         lines.append("Limit check: violated")
         for v in check["violations"]:
+            if v["quantity"] == "position":  # an interval: the extreme below its min or above its max
+                side = "below min" if v["peak"] < v["limit"] else "above max"
+                lines.append(f"  {names[v['joint']]} position: {_num(v['peak'], 8)} {side} {_num(v['limit'])} at t = {_num(v['time'], 6)}")
+                continue
             lines.append(f"  {names[v['joint']]} {v['quantity']}: |{_num(v['peak'], 8)}| > {_num(v['limit'])} at t = {_num(v['time'], 6)}")
     scaling = body["time_scaling"]
     if scaling is not None:
@@ -186,6 +190,8 @@ def _run(source: str, endpoint: str | None, as_json: bool, plot: str | None, jer
     problem = _load(source)
     fmt = _plot_format(plot)
     endpoint = endpoint or problem["endpoint"]
+    if endpoint == "/v1/task-plan":  # a task problem: planned and summarized by its own command
+        return _task_plan(argparse.Namespace(source=source, json=as_json, plot=plot))
     body = problem["body"]
     if endpoint == "/v1/min-time":
         from .min_time import min_time
@@ -250,6 +256,65 @@ def _problems(args) -> int:
     return EXIT_OK
 
 
+def _robots(args) -> int:
+    from .robots import text
+
+    if args.json:
+        from .robots.catalogue import catalogue_description, catalogue_summaries
+
+        print(json.dumps(catalogue_description(args.name) if args.name else catalogue_summaries(), allow_nan=False))
+        return EXIT_OK
+    print("\n".join(text.robot_lines(args.name) if args.name else text.catalogue_lines()))
+    return EXIT_OK
+
+
+def _task_plan(args) -> int:
+    """planner task-plan FILE|NAME: a task-plan body (or a /v1/task-plan problem) planned, summarized, checked."""
+    from .task import task_plan
+
+    problem = _load(args.source)
+    fmt = _plot_format(args.plot)
+    plan = task_plan(problem["body"])
+    result = plan.response()
+    if fmt is not None:
+        from .plot import _render
+        from .task.plot import task_plan_figure_of
+
+        try:
+            with open(args.plot, "wb") as handle:
+                handle.write(_render(task_plan_figure_of(plan), fmt))
+        except OSError as error:
+            raise BadInput(f"cannot write {args.plot}: {error}") from None
+    checks_ok = True
+    if args.json:
+        print(json.dumps(result, allow_nan=False))
+        if problem.get("expected") and problem.get("endpoint") == "/v1/task-plan":
+            _, checks_ok = _expected_report(problem, result)
+        return EXIT_OK if checks_ok else EXIT_EXPECTED
+    error, singular = result["task_error"], result["singularity"]
+    lines = [f"{problem['name']}: {problem['title']}", ""] if "title" in problem else []
+    lines += [
+        f"robot {result['robot']['name']} ({result['robot']['dof']} joints), task {result['task_space']}, mapping {result['mapping']}",
+        f"duration {_num(result['duration'])} s from t = {_num(result['start_time'])} s, {len(result['samples']['time'])} samples",
+        f"worst task error {error['position']:.3g} m, {error['orientation']:.3g} rad",
+        f"sigma_min(J) {singular['sigma_min']:.6g} at t = {_num(singular['time'])} s; singular events: {len(singular['events'])}",
+        f"branch switches: {len(result['ik']['branch_switches'])}",
+    ]
+    check, scaling = result["limits_check"], result["time_scaling"]
+    if check is not None:
+        state = "satisfied" if check["satisfied"] else f"{len(check['violations'])} violated"
+        lines.append(f"limits: {state} ({check['checked_by']})")
+    if scaling is not None:
+        lines.append(f"uniform time scaling: factor {_num(scaling['factor'])}, duration {_num(scaling['duration'])} s")
+    if problem.get("endpoint") == "/v1/task-plan":
+        report, checks_ok = _expected_report(problem, result)
+        lines += [""] + report
+    if fmt is not None:
+        lines.append(f"Figure written to {args.plot}")
+    print("\n".join(lines))
+    return EXIT_OK if checks_ok else EXIT_EXPECTED
+
+
 def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argparse.ArgumentParser:
     """The parser of the library's commands (solve, min-time, problems), then each of ``extra_commands``:
     a function that adds its subparser to the given ``add_subparsers()`` object (``api.cli`` adds ``serve``),
@@ -270,6 +335,15 @@ def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argpar
     listing = sub.add_parser("problems", help="list the worked problems")
     listing.add_argument("--json", action="store_true", help="print the list as JSON (as GET /v1/problems)")
     listing.set_defaults(run=_problems)
+    robots = sub.add_parser("robots", help="list the robot catalogue, or show one robot's DH table and limits")
+    robots.add_argument("name", nargs="?", metavar="NAME", help="a catalogue robot (e.g. panda)")
+    robots.add_argument("--json", action="store_true", help="print it as JSON (as GET /v1/robots[/NAME])")
+    robots.set_defaults(run=_robots)
+    task = sub.add_parser("task-plan", help="plan a task-space path for a robot (a /v1/task-plan body or problem)")
+    task.add_argument("source", metavar="FILE|NAME")
+    task.add_argument("--json", action="store_true", help="print the exact API response on one line")
+    task.add_argument("--plot", metavar="OUT.png|OUT.svg", help="also write the figure: the path with the robot, the joints, sigma_min(J)")
+    task.set_defaults(run=_task_plan)
     for add_command in extra_commands:
         add_command(sub)
     return parser

@@ -1,7 +1,9 @@
 """The JSON of a ``Plan``: the one serializer of the POST /v1/plan contract.
 
 ``response(plan, lists)`` builds the response dict: coefficients in the problem's basis, knot states, exact
-peaks, the limit check, the time scaling, samples (columns or ROS points) and the solver. With ``lists``
+peaks, samples (columns or ROS points), the exact position extremes (with position limits), the limit check,
+the time scaling, the solver and, for a body with a ``robot``, the task space (``task_space``: forward
+kinematics at the sample instants and the singularity report). With ``lists``
 every number is a plain Python float or int (``planner.plan``); without, the large fields are numpy arrays
 (the service serializes them with orjson). Both carry the same numbers, bit for bit.
 """
@@ -12,7 +14,7 @@ import gc
 
 import numpy as np
 
-from .analysis import LimitsCheck, TimeScaling, check_coefficients
+from .analysis import LimitsCheck, PositionRange, TimeScaling, check_coefficients
 from .sampling import sample_times
 from .trajectory import PiecewisePolynomial
 
@@ -23,23 +25,60 @@ def response(plan, lists: bool = True, release: bool = False) -> dict:
     problem, trajectory = plan.problem, plan.trajectory
     peak, knots = plan.peak_table, plan.knot_states
     arrays = evaluate(trajectory, problem)
+    robot = plan.robot
+    if robot is not None:  # the task path by forward kinematics at the sample instants, and its singularities
+        from .task.forward import forward_report
+
+        task_space = to_json_types(forward_report(trajectory, robot, arrays[3]))
     if release:
         trajectory.release_derivatives()
     with paused_gc():
         body = describe(problem, arrays, peak, knots, lists)
-    body["limits_check"] = limits_check_json(plan.limits_check)
+    if problem.position_bounds is not None:  # one more root pass (quartics for quintics): only where positions are bounded
+        body["position_extremes"] = position_extremes_json(plan.position_range)
+    body["limits_check"] = limits_check_json(plan.limits_check, problem.limit_sources)
     body["time_scaling"] = time_scaling_json(plan.time_scaling)
     body["solver"] = plan.solver
+    if robot is not None:
+        body["task_space"] = task_space
     return body
 
 
-def limits_check_json(check: LimitsCheck | None) -> dict | None:
+def to_json_types(value):
+    """numpy arrays and scalars to lists and floats, recursively."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {k: to_json_types(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_json_types(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def position_extremes_json(extremes: PositionRange) -> list[dict]:
+    """[{joint, min, min_time, max, max_time}] per joint: the exact position extremes and their instants [s]."""
+    return [
+        {"joint": j, "min": low, "min_time": at_low, "max": high, "max_time": at_high}
+        for j, (low, at_low, high, at_high) in enumerate(
+            zip(extremes.minimum.tolist(), extremes.minimum_time.tolist(), extremes.maximum.tolist(), extremes.maximum_time.tolist())
+        )
+    ]
+
+
+def limits_check_json(check: LimitsCheck | None, sources: dict[str, str] | None = None) -> dict | None:
+    """{satisfied, violations} and, for a problem with a robot, sources {quantity: "body" | "robot"}: where each
+    limit that applies comes from."""
     if check is None:
         return None
-    return {
+    body = {
         "satisfied": check.satisfied,
         "violations": [{"joint": v.joint, "quantity": v.quantity, "peak": v.peak, "limit": v.limit, "time": v.time} for v in check.violations],
     }
+    if sources is not None:
+        body["sources"] = dict(sources)
+    return body
 
 
 def time_scaling_json(scaling: TimeScaling | None) -> dict | None:

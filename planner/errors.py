@@ -44,3 +44,11 @@ class SolverTimeout(PlannerError):
     """A solver ran out of its wall-time budget."""
 
     kind = "solver_timeout"
+
+
+class Unreachable(InfeasibleProblem):
+    """Inverse kinematics found no configuration reaching a target pose (within the joint position limits).
+
+    The single error entry names the sample (``index``, and ``time`` when known), the target and the residual."""
+
+    kind = "unreachable"

@@ -2,7 +2,8 @@
 its JSON response (the contract of POST /v1/plan).
 
 parse (pydantic, typed errors) -> family solve (coefficient-space QP, ``planner.families``) -> ``Plan``
-(trajectory, exact peaks, knot states, limit check, uniform time scaling) -> ``planner.contract`` (the JSON).
+(trajectory, exact peaks, position extremes, knot states, limit check, uniform time scaling) ->
+``planner.contract`` (the JSON).
 ``solve_problem`` returns the response with numpy arrays inside (the service serializes them with orjson);
 ``plan`` returns plain JSON types. Both carry the same numbers.
 """
@@ -15,7 +16,7 @@ import numpy as np
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from . import analysis, contract
-from .analysis import LimitsCheck, TimeScaling, check_derivatives
+from .analysis import LimitsCheck, PositionRange, TimeScaling, check_derivatives
 from .errors import InvalidProblem, SolverFailure
 from .families import FAMILIES, PlanProblem
 from .limits import QUANTITIES
@@ -100,10 +101,13 @@ class Plan:
     """A solved problem: its trajectory and the exact analysis of it (computed on first use).
 
     problem: the validated request (a family's model); trajectory: the PiecewisePolynomial (the uniformly
-    scaled one when ``time_scaling.applied``); solver: {"backend", "solve_time_s"}; peaks: Peaks; knots:
-    KnotStates; limits_check: LimitsCheck, or None without limits; time_scaling: TimeScaling, or None
-    without limits or with time_scaling "none". ``scaled()`` is the uniformly scaled Plan;
-    ``planner.contract.response(plan)`` its JSON.
+    scaled one when ``time_scaling.applied``); solver: {"backend", "solve_time_s"}; peaks: Peaks;
+    position_range: PositionRange, the exact position extremes per joint and their instants; knots:
+    KnotStates; limits_check: LimitsCheck (position limits included), or None without limits;
+    robot: the planner.robots.Robot of the problem's ``robot``, or None;
+    time_scaling: TimeScaling, or None without velocity/acceleration/jerk limits (position limits alone
+    leave no factor to find: scaling does not change positions) or with time_scaling "none". ``scaled()``
+    is the uniformly scaled Plan; ``planner.contract.response(plan)`` its JSON.
     """
 
     def __init__(
@@ -115,9 +119,11 @@ class Plan:
         peak: dict | None = None,
         knots: np.ndarray | None = None,
         time_scaling: TimeScaling | None = None,
+        position_range: PositionRange | None = None,
     ):
         self.problem, self.trajectory, self.solver = problem, trajectory, solver
         self._peak, self._knots, self.time_scaling = peak, knots, time_scaling
+        self._position_range = position_range
 
     # --- the analysis, computed once ---
     @property
@@ -126,6 +132,24 @@ class Plan:
         if self._peak is None:
             self._peak = analysis.peaks(self.trajectory)
         return self._peak
+
+    @property
+    def position_range(self) -> PositionRange:
+        """Exact position extremes per joint: minimum, maximum (dof,) and their instants [s]."""
+        if self._position_range is None:
+            self._position_range = analysis.position_range(self.trajectory)
+        return self._position_range
+
+    @property
+    def position_violations(self) -> list | None:
+        """The position violations (planner.analysis.Violation, quantity "position"), or None without limits.position."""
+        bounds = self.problem.position_bounds
+        return None if bounds is None else analysis.position_violations(self.position_range, bounds)
+
+    @property
+    def robot(self):
+        """The planner.robots.Robot of the problem's ``robot`` (a catalogue robot is cached by name), or None."""
+        return self.problem.robot_model
 
     @property
     def knot_states(self) -> np.ndarray:
@@ -144,7 +168,7 @@ class Plan:
 
     @property
     def limits_check(self) -> LimitsCheck | None:
-        return analysis.limits_check(self.peak_table, self.problem.limit_arrays)
+        return analysis.limits_check(self.peak_table, self.problem.limit_arrays, self.position_violations)
 
     # --- shape ---
     @property
@@ -168,13 +192,21 @@ class Plan:
     # --- transformations ---
     def scaled(self) -> Plan:
         """The uniformly scaled Plan (t' = t0 + factor (t - t0), factor from ``time_scaling``): derivatives of
-        order r divided by factor^r, instants stretched about the start. Raises InvalidProblem when the
-        problem has no limits, or when the scaled motion cannot be represented."""
+        order r divided by factor^r, instants stretched about the start, positions unchanged. Raises
+        InvalidProblem when the problem has no velocity, acceleration or jerk limits, or when the scaled motion
+        cannot be represented."""
         scaling = self.time_scaling
         if scaling is None:
             if not self.problem.limit_arrays:
+                if self.problem.position_bounds is not None:
+                    raise InvalidProblem(
+                        "a plan with position limits only has no time scaling to apply: uniform scaling does not change positions",
+                        loc=("limits",),
+                    )
                 raise InvalidProblem("a plan without limits has no time scaling to apply", loc=("limits",))
-            scaling = analysis.time_scaling(self.trajectory, self.peak_table, self.knot_states, self.problem.limit_arrays, applied=True)
+            scaling = analysis.time_scaling(
+                self.trajectory, self.peak_table, self.knot_states, self.problem.limit_arrays, applied=True, position=self.position_violations
+            )
         elif scaling.applied:
             return self
         else:
@@ -185,7 +217,8 @@ class Plan:
         knots = self.knot_states * (1.0 / factor) ** np.arange(3.0)[:, None, None]
         peak = analysis.scaled_peaks(self.peak_table, factor, self.trajectory.start_time)
         applied = TimeScaling(scaling.factor, scaling.duration, scaling.binding, True, scaling.notes)
-        return Plan(self.problem, trajectory, self.solver, peak=peak, knots=knots, time_scaling=applied)
+        extremes = self.position_range.scaled(factor, self.trajectory.start_time)  # the same positions, as the peaks: mapped
+        return Plan(self.problem, trajectory, self.solver, peak=peak, knots=knots, time_scaling=applied, position_range=extremes)
 
     def sample_times(self) -> np.ndarray:
         """(T,) the problem's sample instants over the trajectory (``samples`` or ``sample_period``) [s]."""
@@ -210,7 +243,9 @@ def solve(body, *, time_scaling: str | None = None) -> Plan:
         limits = problem.limit_arrays
         mode = problem.scaling_mode if time_scaling is None else time_scaling
         if mode != "none" and limits:
-            result.time_scaling = analysis.time_scaling(trajectory, result.peak_table, result.knot_states, limits, applied=mode == "apply")
+            result.time_scaling = analysis.time_scaling(
+                trajectory, result.peak_table, result.knot_states, limits, applied=mode == "apply", position=result.position_violations
+            )
             if mode == "apply":
                 result = result.scaled()
         return result

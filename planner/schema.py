@@ -18,11 +18,12 @@ from operator import sub
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Field, Strict, Tag
+from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Field, Strict, Tag, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from .caps import CAPS
 from .errors import InvalidProblem
+from .limits import POSITION, QUANTITIES
 
 Number = Annotated[
     float,
@@ -121,21 +122,112 @@ def check_times(times: list[float]) -> np.ndarray:
     return array
 
 
+def _pair_or_pairs(value: Any) -> str:
+    return "pairs" if isinstance(value, list) and value and isinstance(value[0], list) else "pair"
+
+
+PositionPair = Annotated[list[Number], Field(min_length=2, max_length=2, description="[min, max] position, min < max.")]
+PositionBounds = Annotated[
+    Annotated[PositionPair, Tag("pair")] | Annotated[list[PositionPair], Field(min_length=1, max_length=CAPS.max_joints), Tag("pairs")],
+    Discriminator(_pair_or_pairs),
+    Field(description="[min, max] for every joint, or a list with one [min, max] per joint (units; min < max)."),
+]
+
+
 class Limits(BaseModel):
-    """Symmetric joint limits |q^(r)(t)| <= limit, in the caller's units per second^r."""
+    """Joint limits: symmetric |q^(r)(t)| <= limit for velocity, acceleration and jerk, in the caller's units
+    per second^r, and an interval min <= q(t) <= max for the position."""
 
     model_config = ConfigDict(extra="forbid")
     velocity: PositiveJointValues | None = Field(None, description="Max |velocity| per joint (units/s).")
     acceleration: PositiveJointValues | None = Field(None, description="Max |acceleration| per joint (units/s^2).")
     jerk: PositiveJointValues | None = Field(None, description="Max |jerk| per joint (units/s^3).")
+    position: PositionBounds | None = Field(
+        None,
+        description="Position bounds [min, max] (units), min < max: one pair for every joint, or a list of one pair per joint. "
+        "Checked exactly (extremes from the roots of the velocity); uniform time scaling cannot change positions.",
+    )
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        bounds = self.position
+        if bounds is not None:
+            pairs = bounds if isinstance(bounds[0], list) else [bounds]
+            for j, (lower, upper) in enumerate(pairs):
+                if not lower < upper:
+                    where = f"limits.position[{j}]" if isinstance(bounds[0], list) else "limits.position"
+                    raise rule_error("position_order", f"{where} = [{lower!r}, {upper!r}]: min must be below max; give [min, max] with min < max")
+        return self
+
+    def position_bounds(self, dof: int) -> np.ndarray | None:
+        """(2, dof) [min; max] per joint, or None without position limits (a single pair applies to every joint)."""
+        bounds = self.position
+        if bounds is None:
+            return None
+        if isinstance(bounds[0], list):
+            if len(bounds) != dof:
+                raise rule_error(
+                    "joint_count",
+                    f"limits.position has {len(bounds)} [min, max] pairs but the problem has {dof} joints; give one pair per joint, "
+                    "or a single [min, max] (not nested) for every joint",
+                )
+            return np.array(bounds, dtype=float).T.copy()
+        return np.array([[float(bounds[0])] * dof, [float(bounds[1])] * dof])
+
+
+ROBOT_DESCRIPTION = (
+    'The robot these joints belong to: a catalogue name ("panda", GET /v1/robots), {"name": ...}, a DH table '
+    '{"dh": {"convention", "joints": [...]}, "tool"?: pose} or a URDF {"urdf": "<robot ...>", "tip": "frame"}. Its joint count must '
+    "match the problem's. Its joint limits (position, velocity, acceleration, jerk) apply to every quantity `limits` does not give "
+    "(the body's limits override it quantity by quantity); positions are then in its units (rad, m)."
+)
+
+
+def robot_model(spec):
+    """The planner.robots.Robot of a validated robot spec (a catalogue robot is built once and cached by its
+    name). Imported here on first use: Pinocchio loads only for problems with a robot."""
+    from .robots import robot_from_spec
+
+    return robot_from_spec(spec)
+
+
+def robot_limits(robot, dof: int, limits: dict[str, np.ndarray], position_bounds: np.ndarray | None) -> tuple[dict, np.ndarray | None, dict]:
+    """The limits of a problem with a robot: the body's (limits {quantity: (dof,)}, position_bounds (2, dof)
+    or None) and, for each quantity they leave out, the robot's (a quantity no joint of the robot limits is
+    left out; an absent position bound is infinite). Returns (limits in QUANTITIES order, position bounds,
+    sources {quantity: "body" | "robot"} of every quantity that applies)."""
+    if robot.dof != dof:
+        raise rule_error(
+            "joint_count",
+            f"robot {robot.name!r} has {robot.dof} joints but the problem has {dof}; give one position per joint of the robot, or another robot",
+        )
+    sources = {q: "body" for q in limits}
+    merged = dict(limits)
+    for q in QUANTITIES:
+        given = getattr(robot, f"{q}_limits")
+        if q in merged or given is None:
+            continue
+        given = np.asarray(given, dtype=float).reshape(dof)
+        if not np.isfinite(given).any():
+            continue
+        merged[q], sources[q] = given, "robot"
+    if position_bounds is not None:
+        sources[POSITION] = "body"
+    else:
+        bounds = np.asarray(robot.position_limits, dtype=float).reshape(dof, 2).T.copy()
+        if np.isfinite(bounds).any():
+            position_bounds, sources[POSITION] = bounds, "robot"
+    return {q: merged[q] for q in QUANTITIES if q in merged}, position_bounds, sources
 
 
 class Problem(BaseModel):
     """Fields common to every family.
 
-    The validator leaves the normalized arrays in ``__pydantic_private__`` ("_times", "_positions", "_limits"),
+    The validator leaves the normalized arrays in ``__pydantic_private__`` ("_times", "_positions", "_limits",
+    "_position_bounds", "_limit_sources"),
     which pydantic copies and pickles with the model. They are not declared as PrivateAttr: pydantic would
-    then initialize the private dict of every instance itself, at ~2 us a parse.
+    then initialize the private dict of every instance itself, at ~2 us a parse. ``robot`` keeps the
+    validated spec (picklable); ``robot_model`` builds the Robot from it.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -157,6 +249,26 @@ class Problem(BaseModel):
     joint_names: Annotated[list[Annotated[str, Field(min_length=1, max_length=64)]], Field(max_length=CAPS.max_joints)] | None = Field(
         None, description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'."
     )
+    robot: Any = Field(None, description=ROBOT_DESCRIPTION, json_schema_extra={"type": ["string", "object", "null"]})
+
+    @field_validator("robot", mode="before")
+    @classmethod
+    def _robot_spec(cls, value: Any):
+        if value is None:
+            return None
+        from .robots import CATALOGUE, parse_robot_spec
+        from .robots.schema import CatalogueRobotSpec
+
+        try:
+            spec = parse_robot_spec(value)
+        except InvalidProblem as error:
+            raise rule_error("robot", error.message) from None
+        name = spec if isinstance(spec, str) else spec.name if isinstance(spec, CatalogueRobotSpec) else None
+        if name is not None and name not in CATALOGUE:
+            raise rule_error(
+                "robot", f"robot {name!r} is not in the catalogue: give one of {', '.join(CATALOGUE)} (GET /v1/robots), or a DH table or URDF"
+            )
+        return spec
 
     # --- normalized views, valid after validation (read from the private dict, set by _finish) ---
     @property
@@ -175,8 +287,24 @@ class Problem(BaseModel):
 
     @property
     def limit_arrays(self) -> dict[str, np.ndarray]:
-        """{quantity: (dof,) limit} for the limits given."""
+        """{quantity: (dof,) limit} for the velocity, acceleration and jerk limits that apply (not the position's):
+        the body's, else the robot's (inf for a robot joint without one)."""
         return self.__pydantic_private__["_limits"]
+
+    @property
+    def position_bounds(self) -> np.ndarray | None:
+        """(2, dof) [min; max] position per joint: limits.position, else the robot's (a side may be infinite), or None."""
+        return self.__pydantic_private__["_position_bounds"]
+
+    @property
+    def limit_sources(self) -> dict[str, str] | None:
+        """{quantity: "body" (the body's limits) | "robot"} for every limit that applies (position included), or None without a robot."""
+        return self.__pydantic_private__.get("_limit_sources")
+
+    @property
+    def robot_model(self):
+        """The planner.robots.Robot of ``robot``, or None."""
+        return None if self.robot is None else robot_model(self.robot)
 
     @property
     def scaling_mode(self) -> str:
@@ -212,14 +340,30 @@ class Problem(BaseModel):
                 raise rule_error("samples", "give samples or sample_period, not both")
             if samples * dof > CAPS.max_sample_values:
                 raise rule_error("cap", f"samples x joints = {samples}x{dof} is above the cap {CAPS.max_sample_values}")
-        limits = {}
+        limits, position_bounds = {}, None
         if self.limits is not None:
-            for q, value in self.limits.__dict__.items():  # the fields, in QUANTITIES order
-                if value is not None:
+            for q, value in self.limits.__dict__.items():  # the fields, in QUANTITIES order, then position
+                if value is not None and q != "position":
                     limits[q] = broadcast(f"limits.{q}", value, dof)
+            position_bounds = self.limits.position_bounds(dof)
+        sources = None
+        if self.robot is not None:
+            try:
+                robot = robot_model(self.robot)
+            except InvalidProblem as error:
+                raise rule_error("robot", error.message) from None
+            limits, position_bounds, sources = robot_limits(robot, dof, limits, position_bounds)
         if self.joint_names is not None and len(self.joint_names) != dof:
             raise rule_error("joint_count", f"joint_names has {len(self.joint_names)} names but the problem has {dof} joints")
         if not limits and self.time_scaling in ("report", "apply"):
-            raise rule_error("time_scaling", f"time_scaling '{self.time_scaling}' needs limits (velocity, acceleration or jerk)")
-        _object_setattr(self, "__pydantic_private__", {"_times": knot_times, "_positions": knot_positions, "_limits": limits})
+            because = (
+                ": uniform scaling leaves positions unchanged, so limits.position alone gives it nothing to meet"
+                if position_bounds is not None
+                else ""
+            )
+            raise rule_error("time_scaling", f"time_scaling '{self.time_scaling}' needs limits (velocity, acceleration or jerk){because}")
+        private = {"_times": knot_times, "_positions": knot_positions, "_limits": limits, "_position_bounds": position_bounds}
+        if sources is not None:
+            private["_limit_sources"] = sources
+        _object_setattr(self, "__pydantic_private__", private)
         return dof

@@ -5,7 +5,7 @@ A problem file (``problems/<name>.json``) holds::
     {"name": "seed-001-spline-bounds",            # a slug: lower-case words joined by "-"; equals the file name
      "title": "Cubic spline through 4 timed knots, V = 250, A = 1000",
      "source": "seed 001, Exercise 4",            # where the numbers come from
-     "endpoint": "/v1/plan",                      # or "/v1/min-time"
+     "endpoint": "/v1/plan",                      # or "/v1/min-time", "/v1/task-plan"
      "description": "...",                        # optional: what to look at
      "body": {...},                               # the request body, as sent to the endpoint
      "expected": [...]}                           # what the response must reproduce
@@ -34,7 +34,7 @@ from functools import lru_cache
 from importlib import resources
 from typing import Any
 
-ENDPOINTS = ("/v1/plan", "/v1/min-time")
+ENDPOINTS = ("/v1/plan", "/v1/min-time", "/v1/task-plan")
 SLUG = re.compile(r"[a-z0-9]+(?:-[a-z0-9]+)*")
 MAX_NAME_LENGTH = 80
 REQUIRED = ("name", "title", "source", "endpoint", "body", "expected")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from api.routes import health, limits, min_time, page, plan, plot, problems
+from api.routes import health, limits, min_time, page, plan, plot, problems, robots, task_plan
 
 ROUTERS: list[APIRouter] = [
     health.router,
@@ -13,5 +13,7 @@ ROUTERS: list[APIRouter] = [
     min_time.router,
     plot.router,
     problems.router,
+    robots.router,
+    task_plan.router,
     page.router,
 ]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Union
 
 from fastapi import APIRouter, Body, Response
 from pydantic import BaseModel, Field
@@ -11,7 +11,8 @@ from api.deps import WorkerRunDep
 from api.responses import NumpyJSONResponse
 from api.schemas import SEED_QUINTIC, SEED_SPLINE, Binding, ErrorResponse
 from planner.families import MethodName
-from planner.min_time.schema import MinTimeRequest
+from planner.min_time.schema import MIN_TIME_MODELS
+from planner.task.min_time import TaskMinTimeRequest
 
 router = APIRouter(prefix="/v1", tags=["min-time"])
 
@@ -59,7 +60,18 @@ class MethodResult(BaseModel):
     mode: str | None = Field(None, description="ruckig: state_to_state or per_segment.")
     segment_durations: list[float] | None = Field(None, description="ruckig: duration of each ruckig segment (s).")
     breaks: list[float] | None = Field(None, description="optimized_durations: the new knot times.")
-    iterations: int | None = Field(None, description="optimized_durations: re-planning rounds run.")
+    iterations: int | None = Field(None, description="optimized_durations: IPOPT iterations (all solves), or re-planning rounds without the NLP.")
+    solver: str | None = Field(None, description="optimized_durations: ipopt (the NLP), or nelder_mead / per_segment_scaling without it.")
+    solver_status: str | None = Field(None, description="optimized_durations: IPOPT's return status of the last solve.")
+    start_duration: float | None = Field(None, description="optimized_durations: the duration of its starting point, per-segment scaling (s).")
+    binding_limits: list[dict[str, Any]] | None = Field(
+        None, description="optimized_durations: where the limits bind: {segment, joint, quantity, time (s), ratio}, highest ratio first."
+    )
+    continuity: str | None = Field(None, description="optimized_durations: the answer's continuity at the interior knots, e.g. C2.")
+    knot_velocities: list[list[float]] | None = Field(None, description="optimized_durations, free_knot_states: the knot velocities (N, dof).")
+    knot_accelerations: list[list[float]] | None = Field(
+        None, description="optimized_durations with free_knot_states, degree 5: the answer's knot accelerations (N, dof)."
+    )
     samples: dict[str, Any] | None = Field(None, description="include_samples: time, position, velocity, acceleration.")
 
 
@@ -82,7 +94,9 @@ class MinTimeResponse(BaseModel):
     fastest_same_path: str | None = Field(description="The shortest among the ok methods that keep the planned path (the along-path answer).")
 
 
-MinTimeBody = Annotated[MinTimeRequest, Body(openapi_examples=MIN_TIME_EXAMPLES)]
+AnyMinTimeRequest = Annotated[Union[(*MIN_TIME_MODELS.values(), TaskMinTimeRequest)], Field(discriminator="method")]  # noqa: UP007
+"""A joint plan body of any family, or a task-plan body (``"method": "task_plan"``: minimum time along the task path)."""
+MinTimeBody = Annotated[AnyMinTimeRequest, Body(openapi_examples=MIN_TIME_EXAMPLES)]
 
 
 @router.post(
@@ -103,5 +117,9 @@ async def min_time(body: MinTimeBody, run_in_worker: WorkerRunDep) -> Response:
     `uniform_scaling` is the exact minimal uniform factor; `toppra` retimes the same path time-optimally;
     `ruckig` is jerk-limited time-optimal (state to state, or per segment through the knots); `optimized_durations`
     re-plans the same family with the segment durations minimized under the limits.
+    A task-plan body (`"method": "task_plan"`) asks for the minimum time along its task path: uniform scaling of the
+    timing law, and TOPP-RA on the joint path q(s) under the robot's joint limits (ruckig: not_applicable).
     """
+    if isinstance(body, TaskMinTimeRequest):  # along a task path: uniform scaling and TOPP-RA on q(s)
+        return Response(await run_in_worker("task_min_time", body), media_type="application/json")
     return Response(await run_in_worker("min_time", body), media_type="application/json")  # JSON bytes

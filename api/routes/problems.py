@@ -17,9 +17,9 @@ router = APIRouter(prefix="/v1", tags=["problems"])
 class ProblemSummary(BaseModel):
     name: str = Field(description="Slug; GET /v1/problems/{name} returns the problem.")
     title: str
-    method: MethodName
+    method: MethodName | Literal["task_plan"] = Field(description="The body's method: a plan family, or task_plan (POST /v1/task-plan).")
     source: str = Field(description="Where the numbers come from, e.g. 'seed 001, Exercise 4'.")
-    endpoint: Literal["/v1/plan", "/v1/min-time"] = Field(description="The endpoint the body is for.")
+    endpoint: Literal["/v1/plan", "/v1/min-time", "/v1/task-plan"] = Field(description="The endpoint the body is for.")
 
 
 class ExpectedValue(BaseModel):

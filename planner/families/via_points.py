@@ -42,7 +42,9 @@ class ViaPointsProblem(Problem):
     end_acceleration: JointValues | None = Field(
         None, description="Acceleration at the goal (units/s^2); null: free. Absent: 0 for degree 5, free for degree 3."
     )
-    enforce_limits: Annotated[bool, Strict()] = Field(False, description="Solve a QP with the limits as inequality constraints.")
+    enforce_limits: Annotated[bool, Strict()] = Field(
+        False, description="Solve a QP with the limits (position bounds included) as inequality constraints."
+    )
     qp_solver: Literal["qpoases", "osqp"] = Field("qpoases", description="Backend of the limit QP: CasADi conic qpOASES, or OSQP through qpsolvers.")
 
     @property
@@ -84,8 +86,8 @@ class ViaPointsProblem(Problem):
         if self.degree == 3 and self.minimize == "snap":
             raise rule_error("minimize", "minimize 'snap' is identically zero for degree 3; use acceleration or jerk")
         if self.enforce_limits:
-            if not self.limit_arrays:
-                raise rule_error("enforce_limits", "enforce_limits needs limits (velocity, acceleration or jerk)")
+            if not self.limit_arrays and self.position_bounds is None:
+                raise rule_error("enforce_limits", "enforce_limits needs limits (position, velocity, acceleration or jerk)")
             if len(self.times) > CAPS.max_qp_knots:
                 raise rule_error("cap", f"enforce_limits accepts at most {CAPS.max_qp_knots} knots, got {len(self.times)}")
         return self
@@ -115,7 +117,7 @@ def solve(problem: ViaPointsProblem):
             space.condition(segment=segment, at=end, derivative=order, value=None)
             missing -= 1
     if problem.enforce_limits:
-        return space.solve_with_limits(problem.cost_order, problem.limit_arrays, problem.qp_solver)
+        return space.solve_with_limits(problem.cost_order, problem.limit_arrays, problem.qp_solver, position=problem.position_bounds)
     return space.solve(problem.cost_order)
 
 

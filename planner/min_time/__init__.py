@@ -41,10 +41,13 @@ import time
 
 import numpy as np
 
+from .. import analysis
+from ..contract import to_json_types
 from ..errors import PlannerError
 from ..limits import DERIVATIVE_NAMES
 from ..plan import overflow_is_typed, solve
 from ..sampling import sample_times
+from ..trajectory import PiecewisePolynomial
 from .method import MethodContext, MethodResult, MinTimeMethod
 from .methods import BASELINE, METHODS
 from .normalization import Normalization
@@ -54,21 +57,13 @@ __all__ = ["min_time", "solve_min_time", "parse_min_time", "MinTimeRequest", "ME
 
 
 def min_time(body: dict, time_budget_s: float | None = None) -> dict:
-    """Validate a min-time body and compare the methods; plain JSON types. Raises InvalidProblem on a bad body."""
+    """Validate a min-time body and compare the methods; plain JSON types. Raises InvalidProblem on a bad body.
+    A task-plan body (``"method": "task_plan"``) gets the minimum time along its task path (planner.task.min_time)."""
+    if isinstance(body, dict) and body.get("method") == "task_plan":
+        from ..task.min_time import task_min_time
+
+        return to_json_types(task_min_time(body, time_budget_s=time_budget_s))
     return to_json_types(solve_min_time(parse_min_time(body), time_budget_s=time_budget_s))
-
-
-def to_json_types(value):
-    """numpy arrays and scalars to lists and floats, recursively (the response nests three levels deep)."""
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, dict):
-        return {k: to_json_types(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_json_types(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def _guarded(method: MinTimeMethod, context: MethodContext) -> tuple[MethodResult, float]:
@@ -140,6 +135,11 @@ def _solve_min_time(request, time_budget_s: float | None) -> dict:
     for name in request.method_list:
         result, seconds = results.get(name, (MethodResult({"status": "failed", "message": refused}), 0.0))
         entry = {**result.entry, "solve_time_s": seconds}
+        if entry["status"] == "ok" and isinstance(result.profile, PiecewisePolynomial):
+            outside = analysis.position_check(result.profile, request.position_bounds)
+            if outside:  # each method checks velocity to jerk itself; positions are checked here, for all of them
+                message = f"{analysis.position_message(outside[0])}: its motion leaves the position bounds"
+                entry = {"status": "failed", "message": message, "solve_time_s": seconds}
         if entry["status"] == "ok":
             if uniform_duration:
                 entry["ratio_to_uniform"] = entry["duration"] / uniform_duration

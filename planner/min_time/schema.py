@@ -10,6 +10,7 @@ Plan fields that shape the plan response only (``basis``, ``time_scaling``, ``pr
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, create_model, model_validator
@@ -41,8 +42,8 @@ class _MinTimeBase(BaseModel):
         if self.methods is not None and len(set(self.methods)) != len(self.methods):
             seen = [m for i, m in enumerate(self.methods) if m in self.methods[:i]]
             raise PydanticCustomError("methods", f"methods lists '{seen[0]}' twice; name each method once")
-        if self.limits is None or all(getattr(self.limits, q) is None for q in QUANTITIES):
-            raise PydanticCustomError("limits", "limits needs at least one of velocity, acceleration or jerk")
+        if self.robot is None and (self.limits is None or all(getattr(self.limits, q) is None for q in QUANTITIES)):
+            raise PydanticCustomError("limits", "limits needs at least one of velocity, acceleration or jerk (or give a robot that has them)")
         if self.include_samples and self.samples is not None and self.samples > MAX_INCLUDED_SAMPLES:
             raise PydanticCustomError("cap", f"samples {self.samples} is above the cap {MAX_INCLUDED_SAMPLES} per method when include_samples is set")
         return self
@@ -68,7 +69,24 @@ _MinTimeFields = create_model(
 )
 
 
-_LIMITS = Field(description="Joint limits the motion must respect (required).")
+@model_validator(mode="after")
+def _limits_for_every_joint(self):
+    """After the family's validator (which merges a robot's limits in): at least one limit applies, and each
+    applies to every joint (a robot joint without one gives inf, which no method can use)."""
+    if not self.limit_arrays:
+        raise PydanticCustomError("limits", "the robot gives no velocity, acceleration or jerk limit; give limits with at least one of them")
+    for quantity, values in self.limit_arrays.items():
+        joints = [j for j, value in enumerate(values) if not math.isfinite(value)]
+        if joints:
+            raise PydanticCustomError(
+                "limits", f"the robot gives no {quantity} limit for joint(s) {joints}; give limits.{quantity} for every joint in the body"
+            )
+    return self
+
+
+_LIMITS = Field(
+    None, description="Joint limits the motion must respect: required, unless the robot gives them (the body's override it per quantity)."
+)
 
 
 def _min_time_model(family) -> type[BaseModel]:
@@ -79,7 +97,8 @@ def _min_time_model(family) -> type[BaseModel]:
         __base__=(model, _MinTimeFields),
         __doc__=f"A {family.name} plan body with limits (required), compared across the minimum-time methods.",
         __module__=__name__,
-        limits=(Limits, _LIMITS),
+        limits=(Limits | None, _LIMITS),
+        __validators__={"_limits_for_every_joint": _limits_for_every_joint},
     )
 
 

@@ -2,7 +2,8 @@
 
 t' = t0 + k (t - t0) divides the r-th derivative by k^r; the minimal feasible k = max (peak_r / limit_r)^(1/r)
 comes from the exact peaks, taken in O(1) units where no peak underflows or overflows, as is the check of the
-scaled plan (planner.min_time.normalization). Stationary motions have no finite minimum: not_applicable.
+scaled plan (planner.min_time.normalization). Stationary motions have no finite minimum: not_applicable. A
+planned motion outside its position bounds (limits.position, or the robot's) fails: scaling keeps positions.
 """
 
 from __future__ import annotations
@@ -32,6 +33,9 @@ def segment_factors(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarra
     return factor
 
 
+NOT_BY_SCALING = "uniform time scaling does not change positions, so no factor brings the planned motion within its position bounds"
+
+
 def run(context: MethodContext) -> MethodResult:
     """Entry {status, duration, factor, binding, max_limit_ratio, notes} and the scaled trajectory (or None).
 
@@ -47,6 +51,9 @@ def run(context: MethodContext) -> MethodResult:
         )
     if not np.isfinite(factor):
         return MethodResult({"status": "failed", "message": "the uniform time-scaling factor overflows floating point; check the limits' units"})
+    outside = analysis.position_check(trajectory, context.request.position_bounds)
+    if outside:
+        return MethodResult({"status": "failed", "message": f"{analysis.position_message(outside[0])}: {NOT_BY_SCALING}"})
     scaled = trajectory.scale_time(factor)
     if not np.all(np.isfinite(scaled.breaks)):
         return MethodResult({"status": "failed", "message": f"time scaling by {factor:g} overflows the times; check the limits' units"})

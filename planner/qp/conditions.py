@@ -292,10 +292,18 @@ class CoefficientSpace:
             self.check_conditions(trajectory, solved=True)
         return trajectory, {"backend": backend, "solve_time_s": time.perf_counter() - started}
 
-    def solve_with_limits(self, cost_order: int, limits: dict[str, np.ndarray], backend: str, path: str = "auto") -> tuple[PiecewisePolynomial, dict]:
-        """The QP of solve() with |q^(r)| <= limit_r everywhere (planner.qp.limits_qp.solve_with_limits):
-        limits {quantity: (dof,)} in units/s^r, backend 'qpoases' or 'osqp', path the basis' square solve."""
-        return limits_qp.solve_with_limits(self, cost_order, limits, backend, path)
+    def solve_with_limits(
+        self, cost_order: int, limits: dict[str, np.ndarray], backend: str, path: str = "auto", position: np.ndarray | None = None
+    ) -> tuple[PiecewisePolynomial, dict]:
+        """The QP of solve() with |q^(r)| <= limit_r and min <= q <= max everywhere
+        (planner.qp.limits_qp.solve_with_limits): limits {quantity: (dof,)} in units/s^r, position (2, dof)
+        [min; max] bounds or None, backend 'qpoases' or 'osqp', path the basis' square solve."""
+        return limits_qp.solve_with_limits(self, cost_order, limits, backend, path, position)
+
+    @property
+    def knot_positions(self) -> np.ndarray | None:
+        """(m+1, dof) the positions given to through_knots (every segment starts and ends at them), or None."""
+        return self._knots
 
     def _reduced_minimizer(self, x0: np.ndarray, null: np.ndarray, cost_order: int) -> np.ndarray:
         hn = self.cost_times(null, cost_order)

@@ -179,7 +179,7 @@ def test_the_listed_methods_are_the_request_models_families():
             "/v1/plan",
             {**SPLINE, "limits": {"snap": 1}},
             ["body", "cubic_spline", "limits", "snap"],
-            "'snap' is not a field of limits; its fields are velocity, acceleration, jerk",
+            "'snap' is not a field of limits; its fields are velocity, acceleration, jerk, position",
             id="nested_unknown",
         ),
         pytest.param(
@@ -301,7 +301,7 @@ RULES = [
     pytest.param(
         {**SEED_VIA_POINTS, "enforce_limits": True},
         ["body", "via_points"],
-        "enforce_limits needs limits (velocity, acceleration or jerk)",
+        "enforce_limits needs limits (position, velocity, acceleration or jerk)",
         id="enforce_needs_limits",
     ),
     pytest.param(
@@ -340,7 +340,7 @@ RULES = [
         {**SPLINE, "velocity_limit": 1},
         ["body", "cubic_spline", "velocity_limit"],
         "'velocity_limit' is not a field of method 'cubic_spline' (did you mean 'end_velocity'?); its fields are times, positions, "
-        "limits, samples, sample_period, basis, time_scaling, profile_format, joint_names, boundary, start_velocity, end_velocity",
+        "limits, samples, sample_period, basis, time_scaling, profile_format, joint_names, robot, boundary, start_velocity, end_velocity",
         id="extra_field",
     ),
     pytest.param(

@@ -240,7 +240,7 @@ MIN_TIME_CASES = [
     pytest.param({**SEED_001, "toppra": {"gridpoints": 0}}, "gridpoints", "greater than or equal to 10", id="zero_gridpoints"),
     pytest.param({**SEED_001, "optimized_durations": {"max_wall_time_s": 1e6}}, "max_wall_time_s", "less than or equal to 15", id="absurd_wall_time"),
     pytest.param({**SEED_001, "optimized_durations": {"max_wall_time_s": 0}}, "max_wall_time_s", "greater than 0", id="zero_wall_time"),
-    pytest.param({**SPLINE}, "limits", "Field required", id="limits_required"),
+    pytest.param({**SPLINE}, "cubic_spline", "limits needs at least one of velocity, acceleration or jerk (or give a robot", id="limits_required"),
     pytest.param({**SPLINE, "limits": {}}, "cubic_spline", "limits needs at least one of velocity, acceleration or jerk", id="empty_limits"),
     pytest.param(
         {**SEED_001, "include_samples": True, "samples": 50_000}, "cubic_spline", "above the cap 10000 per method", id="included_samples_cap"

@@ -42,7 +42,7 @@ def test_a_failing_method_still_answers_200(client):
 @pytest.mark.parametrize(
     ("body", "field", "words"),
     [
-        ({k: v for k, v in SEED_SPLINE.items() if k != "limits"}, "limits", "Field required"),
+        ({k: v for k, v in SEED_SPLINE.items() if k != "limits"}, "cubic_spline", "limits needs at least one of velocity, acceleration or jerk"),
         ({**SEED_SPLINE, "methods": ["toppra", "toppra"]}, None, "twice"),
         ({**SEED_SPLINE, "methods": ["magic"]}, "methods", "uniform_scaling"),
         ({**SEED_SPLINE, "toppra": {"gridpoints": 5}}, "gridpoints", "greater than or equal to 10"),

@@ -22,7 +22,8 @@ def test_the_plot_body_is_either_request_union(openapi):
     schema = request_schema(openapi, "/v1/plot")
     plan_union, min_time_union = schema["anyOf"]
     for union, path in ((plan_union, "/v1/plan"), (min_time_union, "/v1/min-time")):
-        assert union["oneOf"] == request_schema(openapi, path)["oneOf"]  # the same component schemas as that endpoint
+        # the same component schemas as that endpoint (/v1/min-time also takes task-plan bodies, which /v1/plot does not draw)
+        assert union["oneOf"] == [r for r in request_schema(openapi, path)["oneOf"] if r["$ref"] != "#/components/schemas/TaskMinTimeRequest"]
         assert union["discriminator"]["propertyName"] == "method"
         for ref in union["oneOf"]:
             name = ref["$ref"].removeprefix("#/components/schemas/")

@@ -66,7 +66,7 @@ def test_unmet_expected_values_exit_1(tmp_path, capsys):
     [
         (["solve", "no-such-problem"], "no such file, and no problem of that name"),
         (["solve", "seed-000-four-three-four", "--plot", "/tmp/figure.gif"], "must end in .png or .svg"),
-        (["min-time", "seed-000-four-three-four"], "limits: Field required"),
+        (["min-time", "seed-000-four-three-four"], "limits needs at least one of velocity, acceleration or jerk"),
     ],
 )
 def test_bad_input_exits_2_with_the_message_on_stderr(capsys, argv, message):

@@ -16,7 +16,7 @@ from planner.min_time import min_time
 
 LIBRARY = problems.all_problems()
 NAMES = sorted(LIBRARY)
-CALLS = {"/v1/plan": planner.plan, "/v1/min-time": min_time}
+CALLS = {"/v1/plan": planner.plan, "/v1/min-time": min_time, "/v1/task-plan": lambda body: planner.task_plan(body).response()}
 
 
 @pytest.fixture(scope="module")

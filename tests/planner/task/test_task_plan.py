@@ -1,0 +1,328 @@
+"""planner.task: task-space plans against the seeds' worked values, finite differences and forward kinematics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import planner
+import problems
+from planner.errors import InvalidProblem, Unreachable
+from planner.robots import catalogue_robot
+from planner.task import task_plan
+from planner.task.orientation import Geodesic
+
+L = 1.0
+A, B = np.array([5.2, 1.5]), np.array([2.2, -2.5])
+ALPHA_A, ALPHA_B = math.radians(-60), math.radians(30)
+PHI_OFFSET = math.atan2(4, 3) - math.pi / 2  # seed 002 eq. (15): phi = alpha - 36.87 deg
+
+
+def seed_002_body(**extra) -> dict:
+    return {
+        "robot": "rpr-planar",
+        "task_space": "planar",
+        "path": {"type": "line", "start": [*A, ALPHA_A + PHI_OFFSET], "goal": [*B, ALPHA_B + PHI_OFFSET]},
+        "timing": {"duration": 2, "start_speed": {"linear": 2.5, "angular": math.radians(45)}},
+        "initial_configuration": [2.0, 5.9, -3.7],
+        **extra,
+    }
+
+
+def seed_002_at(tau: float):
+    """Seed 002 eqs. (10), (11), (14), (18) at normalized time tau: (s, q, J, r', q')."""
+    s = 3 * tau**5 - 7 * tau**4 + 4 * tau**3 + tau
+    rate = 0.5 * (15 * tau**4 - 28 * tau**3 + 12 * tau**2 + 1)
+    p = A + (B - A) * s
+    phi = ALPHA_A + (ALPHA_B - ALPHA_A) * s + PHI_OFFSET
+    wx, wy = p[0] - L * math.cos(phi), p[1] - L * math.sin(phi)
+    q1, q2 = math.atan2(wx, -wy), math.hypot(wx, wy)
+    q3 = phi - q1
+    jacobian = np.array(
+        [
+            [-L * math.sin(q1 + q3) + q2 * math.cos(q1), math.sin(q1), -L * math.sin(q1 + q3)],
+            [L * math.cos(q1 + q3) + q2 * math.sin(q1), -math.cos(q1), L * math.cos(q1 + q3)],
+            [1.0, 0.0, 1.0],
+        ]
+    )
+    task_velocity = np.array([*(B - A) * rate, (ALPHA_B - ALPHA_A) * rate])
+    return s, np.array([q1, q2, q3]), jacobian, task_velocity, np.linalg.solve(jacobian, task_velocity)
+
+
+def test_seed_002_at_half_time_reproduces_the_joint_position_and_velocity():
+    plan = planner.task_plan(seed_002_body(samples=3))
+    _, q, jacobian, task_velocity, joint_velocity = seed_002_at(0.5)
+    assert plan.times[1] == 1.0
+    np.testing.assert_allclose(plan.joints.position[1], q, atol=1e-10)
+    np.testing.assert_allclose(plan.joints.position[1], [1.3641, 2.4943, -2.0239], atol=5e-5)  # as the seed prints them
+    np.testing.assert_allclose(plan.joints.velocity[1], joint_velocity, atol=1e-10)
+    np.testing.assert_allclose(plan.joints.velocity[1], [-1.7125, -2.0145, 2.8415], atol=5e-5)
+    np.testing.assert_allclose(plan.target.velocity[1], task_velocity, atol=1e-12)
+    np.testing.assert_allclose(task_velocity, [-2.15625, -2.875, 1.1290], atol=5e-5)
+    robot = catalogue_robot("rpr-planar")
+    np.testing.assert_allclose(robot.task_jacobian(plan.joints.position[1], "planar"), jacobian, atol=1e-10)
+    np.testing.assert_allclose(jacobian, [[1.1250, 0.9787, 0.6130], [3.2313, -0.2053, 0.7901], [1, 0, 1]], atol=5e-5)
+
+
+def test_seed_002_q2_stays_non_negative_and_the_branch_is_unique():
+    plan = task_plan(seed_002_body(samples=101))
+    assert plan.joints.position[:, 1].min() > 0
+    assert plan.ik.branch_switches == []
+    for k in (0, 25, 75, 100):
+        tau = plan.times[k] / 2
+        np.testing.assert_allclose(plan.joints.position[k], seed_002_at(tau)[1], atol=1e-9)
+
+
+def test_pointwise_velocity_and_acceleration_match_finite_differences_of_the_ik_samples():
+    plan = task_plan(seed_002_body(samples=4001))
+    t, q = plan.times, plan.joints.position
+    h = t[1] - t[0]
+    velocity = (q[2:] - q[:-2]) / (2 * h)
+    acceleration = (q[2:] - 2 * q[1:-1] + q[:-2]) / h**2
+    scale_v, scale_a = np.abs(plan.joints.velocity).max(), np.abs(plan.joints.acceleration).max()
+    assert np.abs(velocity - plan.joints.velocity[1:-1]).max() < 1e-5 * scale_v
+    assert np.abs(acceleration - plan.joints.acceleration[1:-1]).max() < 1e-4 * scale_a
+    # and the achieved task velocity J q' is the target's
+    np.testing.assert_allclose(plan.achieved.velocity, plan.target.velocity, atol=1e-9)
+    np.testing.assert_allclose(plan.achieved.acceleration, plan.target.acceleration, atol=1e-8)
+
+
+def test_every_pointwise_result_meets_the_task_to_1e_9():
+    bodies = [
+        seed_002_body(samples=201),
+        {
+            "robot": "panda",
+            "task_space": "pose",
+            "path": {
+                "type": "line",
+                "start": {"position": [0.45, -0.2, 0.4], "orientation": {"quaternion": [1, 0, 0, 0]}},
+                "goal": {"position": [0.45, 0.2, 0.5], "orientation": {"euler": [180, 0, 30], "sequence": "xyz", "degrees": True}},
+            },
+            "timing": {"duration": 2},
+            "initial_configuration": [0, -0.3, 0, -2.2, 0, 2.0, 0.785],
+            "samples": 201,
+        },
+        {
+            "robot": "3r-planar",
+            "task_space": "planar",
+            "path": {"type": "line", "start": [0.6, 0.3, 0.2], "goal": [0.3, 0.6, 1.2]},
+            "timing": {"duration": 1},
+        },
+    ]
+    for body in bodies:
+        plan = task_plan(body)
+        error = plan.task_error()
+        assert error["position"] <= 1e-9 and error["orientation"] <= 1e-9, (body["robot"], error)
+        # independently: forward kinematics of each sample against the target pose
+        robot = catalogue_robot(body["robot"])
+        for k in range(0, plan.times.size, 20):
+            placement = robot.placement(plan.joints.position[k])
+            assert np.linalg.norm(placement.translation[: plan.target.position.shape[1]] - plan.target.position[k]) <= 1e-9
+            if plan.target.rotation is not None:
+                relative = Rotation.from_matrix(plan.target.rotation[k].T @ placement.rotation)
+                assert relative.magnitude() <= 1e-9
+
+
+def seed_004_body(**extra) -> dict:
+    return {
+        "robot": "pr-planar",
+        "task_space": "position",
+        "path": {"type": "waypoints", "times": [0, 2, 4], "poses": [[0, 1, 0], [1.5, 0.25, 0], [3, 1, 0]]},
+        "mapping": "joint_spline",
+        **extra,
+    }
+
+
+def test_seed_004_joint_spline_through_the_ik_configurations():
+    plan = task_plan(seed_004_body(samples=41))
+    knots = plan.joint_plan.trajectory.knot_states(2)
+    np.testing.assert_allclose(knots[0], [[0, math.pi / 2], [1.5 - math.sqrt(15) / 4, math.atan2(1, math.sqrt(15))], [3, math.pi / 2]], atol=1e-12)
+    np.testing.assert_allclose(knots[1][1], [3 / (2 * 4) * 3, 0.0], atol=1e-12)  # v_m = 3 (q_g - q_s) / (2 T) = (1.125, 0)
+    events = plan.singularity["events"]
+    assert [e["time"] for e in events] == [0.0, 4.0]  # start and goal: q2 = pi/2, rank J = 1
+    assert plan.singularity["sigma_min"] < 1e-12
+    response = plan.response()
+    assert response["joint_plan"]["segments"][0]["degree"] == 3 and response["peaks_from"] == "exact"
+    assert response["task_error"]["position"] < 1e-12
+    # the spline leaves the Cartesian path between the knots: reported, not hidden
+    assert response["task_error"]["path_deviation"]["position"] > 1e-3
+
+
+def test_seed_004_orientation_geodesic_and_constant_angular_speed_duration():
+    start = Rotation.from_euler("YXY", [45, -45, 120], degrees=True).as_matrix()
+    phi = math.pi / 3
+    goal = np.array([[0, math.sin(phi), math.cos(phi)], [0, math.cos(phi), -math.sin(phi)], [-1, 0, 0]])
+    geodesic = Geodesic(start, goal)
+    np.testing.assert_allclose(geodesic.axis, [0.5170, -0.3752, 0.7694], atol=5e-5)
+    assert geodesic.angle == pytest.approx(1.83, abs=5e-3)
+    np.testing.assert_allclose(start, [[-0.7866, -0.5, 0.3624], [-0.6124, 0.7071, -0.3536], [-0.0795, -0.5, -0.8624]], atol=5e-5)
+    body = {
+        "robot": "ur5e",
+        "task_space": "pose",
+        "path": {
+            "type": "line",
+            "start": {"position": [0.4, 0.2, 0.4], "orientation": {"euler": [45, -45, 120], "sequence": "YXY", "degrees": True}},
+            "goal": {"position": [0.4, 0.2, 0.4], "orientation": {"matrix": goal.tolist()}},
+        },
+        "timing": {"law": "linear", "speed": {"angular": 1.1}},
+        "initial_configuration": [0.3, -1.2, 1.5, -1.5, -1.5, 0.5],
+        "samples": 51,
+    }
+    plan = task_plan(body)
+    assert plan.duration == pytest.approx(geodesic.angle / 1.1, rel=1e-12)
+    assert plan.duration == pytest.approx(1.6636, abs=5e-4)
+    omega = plan.target.angular_velocity
+    np.testing.assert_allclose(omega, np.tile(1.1 * geodesic.world_axis, (51, 1)), atol=1e-12)  # constant, about r' in the world
+    np.testing.assert_allclose(plan.achieved.velocity, plan.target.velocity, atol=1e-8)
+    assert plan.task_error()["orientation"] <= 1e-9
+
+
+def test_unreachable_line_names_the_first_time_out_of_reach():
+    body = {
+        "robot": "pr-planar",
+        "task_space": "position",
+        "path": {"type": "line", "start": [0, 0.5, 0], "goal": [1, 1.5, 0]},
+        "timing": {"duration": 2},
+        "samples": 201,
+    }
+    with pytest.raises(Unreachable) as raised:
+        task_plan(body)
+    error = raised.value.errors[0]
+    times = np.linspace(0, 2, 201)
+    tau = times / 2
+    y = 0.5 + (6 * tau**5 - 15 * tau**4 + 10 * tau**3)  # the rest-to-rest quintic
+    first = times[np.flatnonzero(y > L + 1e-9)[0]]
+    assert error["time"] == pytest.approx(first, abs=1e-12)
+    assert "unreachable" in error["msg"] and f"t = {first:.9g} s" in error["msg"]
+    assert error["residual"] > 1e-6
+
+
+def test_a_branch_switch_forced_by_position_limits_is_reported():
+    # the RP robot with q2 >= 0 crossing its base: q1 must turn by pi at the origin
+    a = math.sqrt(0.5)
+    body = {
+        "robot": "rp-planar",
+        "task_space": "position",
+        "path": {"type": "line", "start": [-a, -a, 0], "goal": [a, a, 0]},
+        "timing": {"duration": 3},
+        "limits": {"position": [[-10, 10], [0, 10]]},
+        "samples": 100,
+    }
+    plan = task_plan(body)
+    switches = plan.ik.branch_switches
+    assert len(switches) == 1 and switches[0].joint == 0
+    assert switches[0].jump == pytest.approx(math.pi, abs=1e-6)
+    assert 1.4 < switches[0].time < 1.6
+    assert plan.response()["ik"]["branch_switches"][0]["joint"] == 0
+
+
+def test_time_scaling_under_task_limits_and_apply():
+    limit = 2.0
+    plan = task_plan(seed_002_body(samples=2001, task_limits={"linear_velocity": limit}))
+    tau = np.linspace(0, 1, 2001)
+    speed = 5 * 0.5 * (15 * tau**4 - 28 * tau**3 + 12 * tau**2 + 1)  # |B - A| ds/dt, eq. (11)
+    scaling = plan.time_scaling
+    assert scaling["binding"]["quantity"] == "linear_velocity"
+    assert scaling["factor"] == pytest.approx(speed.max() / limit, rel=1e-9)
+    assert plan.limits_check["satisfied"] is False
+    applied = task_plan(seed_002_body(samples=2001, task_limits={"linear_velocity": limit}, time_scaling="apply"))
+    assert applied.duration == pytest.approx(2 * scaling["factor"], rel=1e-12)
+    assert applied.task_peaks["linear_velocity"][0] == pytest.approx(limit, rel=1e-9)
+    assert applied.limits_check["satisfied"] is True and applied.time_scaling["applied"] is True
+
+
+def test_joint_limits_from_the_robot_are_checked():
+    body = {
+        "robot": "rp-planar",
+        "task_space": "position",
+        "path": {"type": "line", "start": [1.0, -1.0, 0], "goal": [1.0, 1.0, 0]},
+        "timing": {"duration": 0.5},
+        "initial_configuration": [-0.7, 1.4],
+        "samples": 201,
+    }
+    plan = task_plan(body)
+    robot = catalogue_robot("rp-planar")
+    velocity_ratio = np.abs(plan.joints.velocity).max(axis=0) / robot.velocity_limits
+    assert plan.limits_check["satisfied"] is False
+    assert {v["quantity"] for v in plan.limits_check["violations"]} >= {"velocity"}
+    k = plan.time_scaling["factor"]
+    assert k >= velocity_ratio.max() - 1e-12
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        ({"robot": "no-such-robot"}, "robot"),
+        ({"robot": {"dh": {"joints": [{"type": "revolute", "length": 1}]}}}, "robot"),
+        ({"robot": "panda", "initial_configuration": None}, "task_space"),
+        ({"initial_configuration": [0.0, 1.0]}, "initial_configuration"),
+    ],
+)
+def test_bad_input_names_the_field(change, field):
+    with pytest.raises(InvalidProblem) as raised:
+        task_plan({**seed_002_body(), **change})
+    assert field in ".".join(map(str, raised.value.errors[0]["loc"])) or field in raised.value.message
+
+
+def test_a_redundant_robot_velocities_integrate_to_its_ik_samples():
+    # Panda (7 joints, 6 task rows): q' = J^+ r' + N (the IK path's self-motion), so the samples and their
+    # derivatives agree (central differences, second order) and J q' is the task velocity exactly
+    errors = []
+    for samples in (1001, 2001):
+        plan = task_plan({**problems.body("panda-task-line"), "samples": samples})
+        h, q = plan.times[1] - plan.times[0], plan.joints.position
+        errors.append(np.abs((q[2:] - q[:-2]) / (2 * h) - plan.joints.velocity[1:-1]).max())
+        np.testing.assert_allclose(plan.achieved.velocity, plan.target.velocity, atol=1e-12)
+        np.testing.assert_allclose(plan.achieved.acceleration, plan.target.acceleration, atol=1e-10)
+    assert errors[0] < 1e-5 * np.abs(plan.joints.velocity).max()
+    assert errors[1] < errors[0] / 3  # converges as h^2 (x 1/4 per halving), not a constant offset
+
+
+def test_position_task_of_a_planar_robot_uses_its_plane():
+    body = {
+        "robot": "rpr-planar",
+        "task_space": "position",
+        "path": {"type": "line", "start": [5.2, 1.5, 0], "goal": [2.2, -2.5, 0]},
+        "timing": {"duration": 2},
+    }
+    body["initial_configuration"] = [2.0, 5.9, -3.7]
+    plan = task_plan(body)
+    assert plan.task == "planar_position"
+    # x, y only (the z row of a planar robot's Jacobian is zero): 2 x 3, sigma_min > 0, no spurious singular event
+    assert plan.singularity["events"] == [] and plan.sigma.min() > 0.1
+    assert plan.task_error()["position"] <= 1e-9
+    with pytest.raises(InvalidProblem, match="plane"):
+        task_plan({**body, "path": {"type": "line", "start": [5.2, 1.5, 0.5], "goal": [2.2, -2.5, 0.5]}})
+
+
+@pytest.mark.parametrize("joint_spline", [{"method": "cubic_spline"}, {"method": "via_points", "options": {"degree": 5}}])
+def test_pose_waypoints_joint_spline_meets_every_waypoint(joint_spline):
+    poses = [
+        {"position": [0.45, -0.2, 0.4], "orientation": {"quaternion": [1, 0, 0, 0]}},
+        {"position": [0.5, 0.0, 0.45], "orientation": {"euler": [180, 10, 20], "sequence": "xyz", "degrees": True}},
+        {"position": [0.45, 0.2, 0.4], "orientation": {"matrix": [[1, 0, 0], [0, -1, 0], [0, 0, -1]]}},
+    ]
+    body = {
+        "robot": "panda",
+        "task_space": "pose",
+        "path": {"type": "waypoints", "times": [0, 1, 2.5], "poses": poses},
+        "mapping": "joint_spline",
+        "joint_spline": joint_spline,
+        "initial_configuration": [0, -0.3, 0, -2.2, 0, 2.0, 0.785],
+        "samples": 51,
+    }
+    plan = task_plan(body)
+    robot = catalogue_robot("panda")
+    expected = [
+        Rotation.from_quat([1, 0, 0, 0]).as_matrix(),
+        Rotation.from_euler("xyz", [180, 10, 20], degrees=True).as_matrix(),
+        np.array([[1, 0, 0], [0, -1, 0], [0, 0, -1.0]]),
+    ]
+    for t, pose, rotation in zip([0, 1, 2.5], poses, expected):
+        frame = robot.forward(plan.joint_plan.trajectory(np.array([float(t)]), 0)[0])
+        np.testing.assert_allclose(frame[:3, 3], pose["position"], atol=1e-9)
+        assert Rotation.from_matrix(rotation.T @ frame[:3, :3]).magnitude() < 1e-9
+    assert plan.joint_plan.trajectory(np.array([0.0, 2.5]), 1) == pytest.approx(np.zeros((2, 7)), abs=1e-9)  # rest at both ends
