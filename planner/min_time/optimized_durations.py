@@ -1,17 +1,21 @@
 """Optimized segment durations: the same family through the same knots, durations chosen for minimum time.
 
-Algorithm (deterministic, bounded by ``max_iterations`` and by ``max_wall_time_s`` or what is left of the
-request's time budget, whichever is less: anytime, the best verified durations so far are returned at the
-cap, with a note): per-segment scaling
-iterations with exact peaks. Start from the uniformly scaled breaks (feasible). Each round re-plans the
-family on the current durations h (m,) through the planner's own family solver, computes each segment's
-exact factor f_i = max over joints and limited orders r of (peak_{i,r} / limit_r)^(1/r), and sets
-h_i <- h_i * f_i (clipped to [1/4, 4] per round), which makes every segment's own limit tight. Each round
-also proposes the feasible candidate K h with K = max_i f_i, re-planned and checked exactly (re-planning,
-not scaling, because given boundary velocities stay fixed under re-planning); the shortest verified
-candidate is kept, so the answer is never worse than uniform scaling and always meets the limits.
-Why not an NLP: the peaks are max-of-roots functions, non-smooth in h; IPOPT over collocated limits needs
-symbolic re-planning per request and gave no better optimum on the seeds than this fixed point.
+Algorithm (bounded by ``max_iterations`` and by ``max_wall_time_s`` or what is left of the request's time
+budget, whichever is less: anytime, the best verified durations so far are returned at the cap, with a note):
+
+1. the start: per-segment scaling with exact peaks, from the uniformly scaled breaks (feasible). Each round
+   re-plans the family on the current durations h (m,) through the planner's own family solver, computes each
+   segment's exact factor f_i = max over joints and limited orders r of (peak_{i,r} / limit_r)^(1/r), and sets
+   h_i <- h_i * f_i (clipped to [1/4, 4] per round); each round's K h with K = max_i f_i, re-planned and
+   checked exactly, is a candidate (re-planned, not scaled: given boundary velocities stay fixed);
+2. the NLP (planner.min_time.duration_nlp): the durations and the family's coefficients under the family's own
+   linear conditions, the limits at collocation points, IPOPT from the start, and an exchange method on the
+   exact peaks of the family re-planned on its answer. Built once per structure and cached.
+
+The shortest verified candidate is kept, so the answer is never worse than the start (itself never worse than
+uniform scaling) and always meets the limits by its exact peaks. Where the NLP does not apply (one segment, a
+family without linear conditions, ``enforce_limits``, more than NLP_MAX_SEGMENTS segments) a bounded
+Nelder-Mead on the log-durations polishes the start instead, as before the NLP.
 
 A single segment (quintic) has no durations to trade: with zero boundary velocity/acceleration the result
 is the uniform scaling duration; with non-zero ones it is the re-planned (not scaled) minimum.
@@ -25,6 +29,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, Strict
 
+from ..analysis import position_check
 from ..caps import CAPS
 from ..limits import ratio_within
 from ..schema import StrictInt
@@ -35,15 +40,31 @@ STEP_CLIP = 4.0
 POLISH_EVALUATIONS_PER_ROUND = 10
 FEASIBILITY_ROUNDS = 8
 CONVERGED = 1e-7
+FREE_KNOT_FAMILIES = ("cubic_spline", "via_points")
+"""The families whose interior knot states free_knot_states frees (splines through their knots, odd degree)."""
+START_ROUNDS = 12
+"""Per-segment scaling rounds at most before the NLP (its start); without the NLP, max_iterations."""
+BINDING_RATIO = 1 - 1e-6
+"""A segment's peak at or above this share of its limit binds."""
+MAX_BINDING_REPORTED = 20
 
 
 class OptimizedDurationsOptions(BaseModel):
     """Options of the segment-duration optimization."""
 
     model_config = ConfigDict(extra="forbid")
-    max_iterations: StrictInt = Field(200, ge=1, le=2000, description="Re-planning rounds at most.")
+    max_iterations: StrictInt = Field(200, ge=1, le=2000, description="Iterations at most: IPOPT's per solve, and the start's re-planning rounds.")
     max_wall_time_s: Annotated[float, Strict(), AllowInfNan(False), Field(gt=0, le=CAPS.max_optimized_durations_wall_time_s)] = Field(
         5.0, description="Wall-time budget in s (the best feasible breaks so far are returned)."
+    )
+    weight_smoothness: Annotated[float, Strict(), AllowInfNan(False), Field(ge=0, le=1e3)] = Field(
+        0.0,
+        description="Weight of the family's own cost (relative to the start's) beside the total time; 0: minimum time only.",
+    )
+    free_knot_states: Annotated[bool, Strict()] = Field(
+        False,
+        description="cubic_spline, via_points: the interior knot velocities (and accelerations for degree 5) become NLP "
+        "variables too: a C1 cubic or C2 quintic Hermite spline instead of the family's C2 or C4 one (returned as knot states).",
     )
 
 
@@ -55,32 +76,13 @@ def replan(problem, start_time: float, durations: np.ndarray):
     return solve(problem.with_times(breaks), time_scaling="none").trajectory
 
 
-def run(context: MethodContext) -> MethodResult:
-    """Entry {status, duration, breaks, iterations, max_limit_ratio} and the re-planned trajectory, or None.
-
-    Anytime: it stops at min(max_wall_time_s, what is left of the request's time budget) and returns the
-    best verified durations found by then, with a note saying so. Every check is exact, in the normalized
-    units (planner.min_time.normalization)."""
-    request, trajectory, scaled, normalization = context.request, context.trajectory, context.baseline, context.normalization
-    budget_s = context.remaining_s()
-    if scaled is None:
-        return MethodResult({"status": "not_applicable", "message": "no feasible starting point: uniform scaling is not applicable to this motion"})
-    options = request.optimized_durations
-    started = time.perf_counter()
-    wall_time = options.max_wall_time_s if budget_s is None else min(options.max_wall_time_s, budget_s)
-    deadline = started + wall_time
-
-    def factors(candidate):
-        return segment_factors(normalization.motion(candidate), normalization.limits)
-
-    def feasible(candidate) -> bool:
-        return ratio_within(normalization.limit_ratio(normalization.motion(candidate)))
-
-    start = trajectory.start_time
+def _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_most, deadline):
+    """The per-segment scaling fixed point (module docstring, step 1): (best durations (m,) [s] or None, its
+    re-planned trajectory or None, rounds run, durations of the last round)."""
     h = np.diff(scaled.breaks)
     best_h, best = None, None
     rounds = 0
-    for rounds in range(1, options.max_iterations + 1):  # noqa: B007 (the count is reported after the loop)
+    for rounds in range(1, rounds_at_most + 1):  # noqa: B007 (the count is reported after the loop)
         current = replan(request, start, h)
         factor = factors(current)
         worst = float(factor.max())
@@ -96,11 +98,122 @@ def run(context: MethodContext) -> MethodResult:
         step = np.clip(np.where(factor > 0, factor, 1.0 / STEP_CLIP), 1.0 / STEP_CLIP, STEP_CLIP)
         h = h * step
         h = np.maximum(h, 1e-6 * h.sum())
-    if best is not None and h.size > 1 and time.perf_counter() < deadline:
+    return best_h, best, rounds
+
+
+def binding_limits(trajectory, normalization) -> list[dict]:
+    """Where the limits bind: per segment, joint and quantity whose exact peak is at BINDING_RATIO of its limit or
+    above, {segment, joint, quantity, time [s], ratio}, the highest ratios first (at most MAX_BINDING_REPORTED)."""
+    from ..qp import QUANTITY_ORDER
+
+    motion = normalization.motion(trajectory)
+    found = []
+    for quantity, limit in normalization.limits.items():
+        values, taus = motion.segment_extremes(QUANTITY_ORDER[quantity])  # (m, dof, k)
+        ratios = np.abs(values) / limit[None, :, None]
+        best = ratios.argmax(axis=2)
+        peak = np.take_along_axis(ratios, best[:, :, None], axis=2)[:, :, 0]
+        tau = np.take_along_axis(taus, best[:, :, None], axis=2)[:, :, 0]
+        for segment, joint in zip(*np.nonzero(peak >= BINDING_RATIO)):
+            at = trajectory.breaks[segment] + tau[segment, joint] * trajectory.intervals[segment]
+            found.append(
+                {"segment": int(segment), "joint": int(joint), "quantity": quantity, "time": float(at), "ratio": float(peak[segment, joint])}
+            )
+    found.sort(key=lambda b: -b["ratio"])
+    return found[:MAX_BINDING_REPORTED]
+
+
+def _continuity(request, trajectory) -> str | None:
+    """'C<k>' of the answer at its interior knots (the family's own continuity), None for one segment."""
+    from .duration_nlp import continuity_order, record_conditions
+
+    conditions = record_conditions(request)
+    if conditions is None or trajectory.segment_count < 2:
+        return None
+    order = continuity_order(conditions.record.structure(), free_knot_states=False)
+    return None if order is None else f"C{order}"
+
+
+def run(context: MethodContext) -> MethodResult:
+    """Entry {status, duration, breaks, iterations, solver, solver_status, start_duration, max_limit_ratio,
+    binding_limits, continuity, notes} and the re-planned trajectory, or None.
+
+    Anytime: it stops at min(max_wall_time_s, what is left of the request's time budget) and returns the
+    best verified durations found by then, with a note saying so. Every check is exact, in the normalized
+    units (planner.min_time.normalization)."""
+    from . import duration_nlp
+
+    request, trajectory, scaled, normalization = context.request, context.trajectory, context.baseline, context.normalization
+    budget_s = context.remaining_s()
+    if scaled is None:
+        return MethodResult({"status": "not_applicable", "message": "no feasible starting point: uniform scaling is not applicable to this motion"})
+    options = request.optimized_durations
+    started = time.perf_counter()
+    wall_time = options.max_wall_time_s if budget_s is None else min(options.max_wall_time_s, budget_s)
+    deadline = started + wall_time
+
+    def factors(candidate):
+        return segment_factors(normalization.motion(candidate), normalization.limits)
+
+    bounds = duration_nlp.position_bounds(request)
+
+    def feasible(candidate) -> bool:
+        return ratio_within(normalization.limit_ratio(normalization.motion(candidate))) and not position_check(candidate, bounds)
+
+    start = trajectory.start_time
+    conditions = duration_nlp.record_conditions(request)
+    why_not = duration_nlp.applicable(conditions, normalization.limits)
+    rounds_at_most = options.max_iterations if why_not is not None else min(START_ROUNDS, options.max_iterations)
+    best_h, best, rounds = _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_most, deadline)
+    notes = []
+    free_answer = False
+    start_duration = None if best is None else best.duration
+    solver, solver_status, iterations = "per_segment_scaling", None, rounds
+    if why_not is None and time.perf_counter() < deadline:
+        outcome = duration_nlp.optimize(
+            request, normalization, scaled, deadline, options.max_iterations, options.weight_smoothness, False, conditions
+        )
+        if outcome.reason is not None:
+            notes.append(f"the NLP was not run: {outcome.reason}; this is the per-segment scaling start")
+        else:
+            solver, solver_status, iterations = "ipopt", outcome.status, outcome.iterations
+        if outcome.durations is not None and (best_h is None or outcome.durations.sum() < best_h.sum() * (1 - 1e-12)):
+            best_h, best = outcome.durations, outcome.trajectory
+        if outcome.stopped:
+            notes.append(f"IPOPT stopped at the wall-time cap or max_iterations ({outcome.solves} solves, {outcome.iterations} iterations)")
+        if options.free_knot_states and request.method in FREE_KNOT_FAMILIES and time.perf_counter() < deadline:
+            free = duration_nlp.optimize(
+                request,
+                normalization,
+                best if best is not None else scaled,
+                deadline,
+                options.max_iterations,
+                options.weight_smoothness,
+                True,
+                conditions,
+            )
+            if free.reason is not None:
+                notes.append(f"free_knot_states: the NLP was not run: {free.reason}")
+            else:
+                iterations += free.iterations
+                solver_status = free.status
+                if free.stopped:
+                    notes.append(f"free_knot_states: IPOPT stopped at the wall-time cap or max_iterations ({free.solves} solves)")
+            if free.durations is not None and (best_h is None or free.durations.sum() < best_h.sum() * (1 - 1e-12)):
+                best_h, best, free_answer = free.durations, free.trajectory, True
+            elif free.reason is None:
+                notes.append("free_knot_states: the free knot states found nothing shorter than the family's own; this is the family's answer")
+    elif why_not is None:
+        notes.append("no time was left for the NLP after the per-segment scaling start")
+    elif best is not None and best_h.size > 1 and time.perf_counter() < deadline:
         polished = _polish(request, start, factors, feasible, best_h, deadline, options.max_iterations * POLISH_EVALUATIONS_PER_ROUND)
+        solver = "nelder_mead"
         if polished is not None and polished[0].sum() < best_h.sum() * (1 - 1e-12):
             best_h, best = polished
-    notes = []
+    if options.free_knot_states and request.method not in FREE_KNOT_FAMILIES:
+        notes.append(f"free_knot_states applies to {' and '.join(FREE_KNOT_FAMILIES)}, not {request.method}: the family's own continuity")
+    if why_not is not None and trajectory.segment_count > 1:
+        notes.append(f"the NLP does not apply ({why_not}): per-segment scaling and Nelder-Mead on the log-durations instead")
     out_of_time = time.perf_counter() > deadline
     if best is None and out_of_time and feasible(scaled):
         best = scaled
@@ -109,14 +222,36 @@ def run(context: MethodContext) -> MethodResult:
         return MethodResult({"status": "failed", "message": "no re-planned candidate met the limits"})
     if out_of_time:
         cap = "the request's remaining time budget" if budget_s is not None and budget_s < options.max_wall_time_s else "max_wall_time_s"
-        notes.append(f"stopped at the wall-time cap ({wall_time:.3g} s, {cap}) after {rounds} rounds: the best verified durations so far (anytime)")
+        notes.append(f"stopped at the wall-time cap ({wall_time:.3g} s, {cap}): the best verified durations so far (anytime)")
     entry = {
         "status": "ok",
         "duration": best.duration,
         "breaks": best.breaks,
-        "iterations": rounds,
+        "iterations": iterations,
+        "solver": solver,
+        "start_duration": start_duration if start_duration is not None else scaled.duration,
         "max_limit_ratio": normalization.limit_ratio(normalization.motion(best)),
+        "binding_limits": binding_limits(best, normalization),
     }
+    if solver_status is not None:
+        entry["solver_status"] = solver_status
+    if free_answer:
+        p = duration_nlp.hermite_order(conditions.record.layout)
+        entry["continuity"] = f"C{p}"
+        states = best.knot_states(p + 1)  # (p + 1, N, dof)
+        entry["knot_velocities"] = states[1]
+        if p >= 2:
+            entry["knot_accelerations"] = states[2]
+        notes.append(
+            f"free_knot_states: a C{p} Hermite spline through the knots with the NLP's knot velocities"
+            + (" and accelerations" if p >= 2 else "")
+            + " (its Hermite form on the exact knots, verified by its exact peaks); re-planning the family on these breaks gives its own C"
+            + f"{duration_nlp.continuity_order(conditions.record.structure(), False)} spline instead"
+        )
+    else:
+        continuity = _continuity(request, best)
+        if continuity is not None:
+            entry["continuity"] = continuity
     if trajectory.segment_count == 1:
         notes.append(
             "one segment: no durations to trade; this is the re-planned minimum (uniform scaling when the boundary velocities and accelerations are zero)"
@@ -129,8 +264,9 @@ def run(context: MethodContext) -> MethodResult:
 METHOD = MinTimeMethod(
     "optimized_durations",
     run,
-    summary="the same family through the same knots, its segment durations minimized under the limits (every "
-    "candidate re-planned and verified exactly); its breaks go straight back to /v1/plan as times",
+    summary="the same family through the same knots, its segment durations minimized under the limits (an IPOPT NLP over "
+    "the durations and the family's coefficients, every answer re-planned and verified exactly); its breaks go straight "
+    "back to /v1/plan as times",
     Options=OptimizedDurationsOptions,
     same_path=False,
     anytime=True,

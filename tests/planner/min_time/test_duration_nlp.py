@@ -1,0 +1,302 @@
+"""optimized_durations as an NLP (planner.min_time.duration_nlp): verified answers, the start, the cache, the cap.
+
+References: the exact peaks of the family re-planned on the returned breaks (planner.plan), dense sampling of
+that plan, the uniform-scaling and per-segment-scaling durations of the same run, and the Nelder-Mead polish
+that answered before the NLP (an independent search over the same durations)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import planner
+from planner.min_time import duration_nlp, min_time, parse_min_time
+from planner.min_time.method import MethodContext
+from planner.min_time.normalization import Normalization
+from planner.min_time.optimized_durations import METHOD, _polish, replan
+from planner.min_time.uniform import segment_factors
+from planner.plan import solve
+from tests.seeds import SEED_000_LIMITED, SEED_001, SEED_004_LIMITED
+
+ORDERS = {"velocity": 1, "acceleration": 2, "jerk": 3}
+
+
+def random_spline(seed: int, dof: int, knots: int, family: str = "cubic_spline", **extra) -> dict:
+    """A random problem with fixed seed: times 0.5..1.5 s apart, positions a random walk, per-joint limits."""
+    rng = np.random.default_rng(seed)
+    times = np.cumsum(np.concatenate([[0.0], rng.uniform(0.5, 1.5, knots - 1)])).round(3)
+    positions = np.cumsum(rng.uniform(-1, 1, (knots, dof)), axis=0).round(4)
+    limits = {"velocity": rng.uniform(0.5, 2, dof).round(3).tolist(), "acceleration": rng.uniform(1, 5, dof).round(3).tolist()}
+    return {"method": family, "times": times.tolist(), "positions": positions.tolist(), "limits": limits, **extra}
+
+
+def jerk_limited(body: dict) -> dict:
+    return {**body, "limits": {**body["limits"], "jerk": [20.0] * len(body["limits"]["velocity"])}}
+
+
+PROBLEMS = {
+    "seed001": SEED_001,
+    "seed000": SEED_000_LIMITED,
+    "seed004 via degree 3 (free accelerations)": SEED_004_LIMITED,
+    "2x3 spline": random_spline(21, 2, 3),
+    "2x5 spline": random_spline(22, 2, 5),
+    "3x6 periodic-free spline": random_spline(23, 3, 6),
+    "2x5 via degree 5 with jerk": jerk_limited(random_spline(24, 2, 5, "via_points", degree=5)),
+}
+
+
+def run(body: dict) -> dict:
+    result = min_time({**body, "methods": ["uniform_scaling", "optimized_durations"]})
+    return result["methods"]
+
+
+@pytest.fixture(scope="module")
+def answers():
+    return {name: run(body) for name, body in PROBLEMS.items()}
+
+
+@pytest.mark.parametrize("name", list(PROBLEMS))
+def test_every_ok_answer_is_within_the_limits_by_exact_peaks_and_dense_sampling(answers, name):
+    body, entry = PROBLEMS[name], answers[name]["optimized_durations"]
+    assert entry["status"] == "ok" and entry["solver"] == "ipopt", entry
+    plan = solve(parse_min_time(body).with_times(entry["breaks"]), time_scaling="none").trajectory
+    times = np.linspace(plan.start_time, plan.end_time, 200_001)
+    for quantity, limit in body["limits"].items():
+        order = ORDERS[quantity]
+        limit = np.broadcast_to(np.asarray(limit, dtype=float), (plan.dof,))
+        peak, _ = plan.peaks((order,))
+        assert np.all(np.abs(peak[0]) <= limit * (1 + 1e-9)), (quantity, np.abs(peak[0]) / limit)
+        sampled = np.abs(plan(times, order)).max(axis=0)
+        assert np.all(sampled <= limit * (1 + 1e-9)), (quantity, sampled / limit)
+    assert entry["max_limit_ratio"] <= 1 + 1e-9
+    assert entry["max_limit_ratio"] > 1 - 1e-6  # minimum time: some limit binds
+    assert entry["binding_limits"] and all(b["ratio"] >= 1 - 1e-6 for b in entry["binding_limits"])
+
+
+@pytest.mark.parametrize("name", list(PROBLEMS))
+def test_never_above_the_start_and_strictly_below_uniform_scaling(answers, name):
+    entry, uniform = answers[name]["optimized_durations"], answers[name]["uniform_scaling"]["duration"]
+    assert entry["duration"] <= entry["start_duration"] * (1 + 1e-12)
+    assert entry["start_duration"] <= uniform * (1 + 1e-12)
+    assert entry["duration"] < uniform * (1 - 1e-3)  # every problem here has two segments or more
+
+
+@pytest.mark.parametrize("name", list(PROBLEMS))
+def test_replanning_on_the_returned_breaks_gives_the_returned_trajectory(name):
+    body = PROBLEMS[name]
+    result = min_time({**body, "methods": ["optimized_durations"], "include_samples": True, "samples": 301})
+    entry = result["methods"]["optimized_durations"]
+    plan = planner.plan({**body, "times": entry["breaks"]})
+    assert plan["duration"] == pytest.approx(entry["duration"], rel=1e-12)
+    trajectory = solve(parse_min_time(body).with_times(entry["breaks"]), time_scaling="none").trajectory
+    samples = entry["samples"]
+    for order, quantity in enumerate(("position", "velocity", "acceleration")):
+        expected = trajectory(np.asarray(samples["time"]), order)
+        scale = max(1.0, float(np.abs(expected).max()))
+        assert np.abs(np.asarray(samples[quantity]) - expected).max() <= 1e-9 * scale, quantity
+
+
+def test_the_nlp_is_at_least_as_good_as_nelder_mead_on_the_durations():
+    """The search before the NLP (bounded Nelder-Mead on log h from the same start), run long here."""
+    for body in (SEED_001, random_spline(22, 2, 5)):
+        request = parse_min_time(body)
+        trajectory = solve(request, time_scaling="none").trajectory
+        normalization = Normalization.of(trajectory, request.limit_arrays)
+        scaled = trajectory.scale_time(normalization.uniform_factor)
+
+        def factors(candidate, normalization=normalization):
+            return segment_factors(normalization.motion(candidate), normalization.limits)
+
+        def feasible(candidate, normalization=normalization):
+            return normalization.limit_ratio(normalization.motion(candidate)) <= 1 + 1e-9
+
+        polished = _polish(request, trajectory.start_time, factors, feasible, np.diff(scaled.breaks), time.perf_counter() + 60, 4000)
+        assert polished is not None
+        entry = run(body)["optimized_durations"]
+        assert entry["duration"] <= polished[0].sum() * (1 + 1e-6)
+
+
+def test_the_cached_structure_is_reused_and_no_graph_is_built_per_request():
+    duration_nlp.clear_nlp_cache()
+    before = duration_nlp.BUILDS[0]
+    first = run(random_spline(31, 2, 5))["optimized_durations"]
+    assert duration_nlp.BUILDS[0] == before + 1
+    # other positions, times and limits, the same structure: the same graph
+    second = run(random_spline(32, 2, 5))["optimized_durations"]
+    assert duration_nlp.BUILDS[0] == before + 1
+    assert first["solver"] == second["solver"] == "ipopt" and first["duration"] != second["duration"]
+    # another knot count is another structure
+    run(random_spline(33, 2, 6))
+    assert duration_nlp.BUILDS[0] == before + 2
+    # another set of limited quantities too
+    run(jerk_limited(random_spline(33, 2, 6)))
+    assert duration_nlp.BUILDS[0] == before + 3
+
+
+@pytest.mark.parametrize("cached", [False, True], ids=["cold", "cached"])
+def test_a_wall_time_cap_of_50_ms_still_returns_a_feasible_answer_or_says_why(cached):
+    body = random_spline(41, 7, 20)
+    if cached:
+        run(body)
+    else:
+        duration_nlp.clear_nlp_cache()
+    m = min_time({**body, "methods": ["uniform_scaling", "optimized_durations"], "optimized_durations": {"max_wall_time_s": 0.05}})["methods"]
+    entry = m["optimized_durations"]
+    if entry["status"] == "ok":
+        assert entry["max_limit_ratio"] <= 1 + 1e-9
+        assert entry["duration"] <= m["uniform_scaling"]["duration"] * (1 + 1e-12)
+        capped = [n for n in entry.get("notes", []) if "wall-time cap" in n or "not enough time" in n]
+        assert capped or entry["solver_status"] == "Solve_Succeeded", entry
+    else:
+        assert entry["message"]
+
+
+def test_a_smoothness_weight_trades_time_for_the_familys_cost():
+    body = random_spline(22, 2, 5)
+    fast = run(body)["optimized_durations"]
+    smooth = run({**body, "optimized_durations": {"weight_smoothness": 1.0}})["optimized_durations"]
+    assert smooth["status"] == "ok" and smooth["max_limit_ratio"] <= 1 + 1e-9
+    assert smooth["duration"] >= fast["duration"] * (1 - 1e-9)
+
+    def cost(breaks):  # the cubic spline's own cost: the integral of the squared acceleration [units^2 / s^3]
+        trajectory = solve(parse_min_time(body).with_times(breaks), time_scaling="none").trajectory
+        times = np.linspace(trajectory.start_time, trajectory.end_time, 100_001)
+        return float((trajectory(times, 2) ** 2).sum() * (times[1] - times[0]))
+
+    assert cost(smooth["breaks"]) < cost(fast["breaks"])
+
+
+def test_where_the_nlp_does_not_apply_it_says_so(monkeypatch):
+    monkeypatch.setattr(duration_nlp, "NLP_MAX_SEGMENTS", 2)
+    m = run(SEED_001)
+    entry = m["optimized_durations"]
+    assert entry["status"] == "ok" and entry["solver"] == "nelder_mead" and entry["max_limit_ratio"] <= 1 + 1e-9
+    assert entry["duration"] < m["uniform_scaling"]["duration"]
+    assert any("3 segments is above the NLP's 2" in note for note in entry["notes"])
+
+
+def test_the_method_reports_its_continuity():
+    assert run(SEED_001)["optimized_durations"]["continuity"] == "C2"
+    assert run(PROBLEMS["2x5 via degree 5 with jerk"])["optimized_durations"]["continuity"] == "C4"
+
+
+def test_the_replan_of_the_method_is_the_familys_own():
+    request = parse_min_time(SEED_001)
+    trajectory = solve(request, time_scaling="none").trajectory
+    normalization = Normalization.of(trajectory, request.limit_arrays)
+    context = MethodContext(request, trajectory, normalization, baseline=trajectory.scale_time(normalization.uniform_factor))
+    result = METHOD.run(context)
+    again = replan(request, trajectory.start_time, np.diff(result.entry["breaks"]))
+    assert np.abs(again.coefficients - result.profile.coefficients).max() <= 1e-9 * np.abs(again.coefficients).max()
+
+
+FREE = {
+    "2x5 spline": random_spline(22, 2, 5),
+    "2x5 spline b": random_spline(17, 2, 5),
+    "2x4 via degree 5 with jerk": jerk_limited(random_spline(25, 2, 4, "via_points", degree=5)),
+}
+
+
+@pytest.mark.parametrize("name", list(FREE))
+def test_free_knot_states_meet_the_limits_pass_the_knots_and_are_never_slower(name):
+    body = FREE[name]
+    fixed = run(body)["optimized_durations"]
+    result = min_time(
+        {
+            **body,
+            "methods": ["uniform_scaling", "optimized_durations"],
+            "optimized_durations": {"free_knot_states": True},
+            "include_samples": True,
+            "samples": 10_000,
+        }
+    )
+    entry = result["methods"]["optimized_durations"]
+    assert entry["status"] == "ok" and entry["max_limit_ratio"] <= 1 + 1e-9
+    # the freedom pays on every one of these (measured 5.6 %, 14 %, 9.4 % shorter)
+    assert entry["duration"] < fixed["duration"] * (1 - 0.02) and "knot_velocities" in entry
+    degree = body.get("degree", 3)
+    assert entry["continuity"] == ("C1" if degree == 3 else "C2")
+    # rebuild the Hermite spline from its knots and returned knot states: the same motion (scipy's Hermite form)
+    from scipy.interpolate import BPoly
+
+    breaks = np.asarray(entry["breaks"])
+    positions = np.asarray(body["positions"], dtype=float).reshape(breaks.size, -1)
+    states = [positions, np.asarray(entry["knot_velocities"])] + ([np.asarray(entry["knot_accelerations"])] if degree == 5 else [])
+    samples = entry["samples"]
+    times = np.asarray(samples["time"])
+    for joint in range(positions.shape[1]):
+        spline = BPoly.from_derivatives(breaks, [[s[i, joint] for s in states] for i in range(breaks.size)])
+        for order, quantity in enumerate(("position", "velocity", "acceleration")):
+            expected = spline(times, order)
+            got = np.asarray(samples[quantity])[:, joint]
+            assert np.abs(got - expected).max() <= 1e-9 * max(1.0, np.abs(expected).max()), (joint, quantity)
+    # dense sampling against the limits (the samples are the returned motion)
+    for quantity in ("velocity", "acceleration"):
+        limit = np.asarray(body["limits"][quantity], dtype=float)
+        assert np.all(np.abs(np.asarray(samples[quantity])).max(axis=0) <= limit * (1 + 1e-9)), quantity
+
+
+def test_free_knot_states_on_another_family_says_it_does_not_apply():
+    m = run({**SEED_000_LIMITED, "optimized_durations": {"free_knot_states": True}})
+    entry = m["optimized_durations"]
+    assert entry["status"] == "ok" and entry["continuity"] == "C2" and "knot_velocities" not in entry
+    assert any("free_knot_states applies to cubic_spline and via_points, not four_three_four" in note for note in entry["notes"])
+
+
+@pytest.mark.parametrize("name", list(FREE))
+def test_the_free_answer_passes_its_knots_exactly_with_continuous_knot_states(name):
+    body = {**FREE[name], "optimized_durations": {"free_knot_states": True}}
+    request = parse_min_time(body)
+    trajectory = solve(request, time_scaling="none").trajectory
+    normalization = Normalization.of(trajectory, request.limit_arrays)
+    context = MethodContext(request, trajectory, normalization, baseline=trajectory.scale_time(normalization.uniform_factor))
+    result = METHOD.run(context)
+    assert "knot_velocities" in result.entry
+    motion = result.profile
+    p = 1 if body.get("degree", 3) == 3 else 2
+    c, h = motion.coefficients, motion.intervals  # (m, dof, 2p+2) in tau; (m,)
+    k = np.arange(c.shape[2])
+    positions = np.asarray(body["positions"], dtype=float).reshape(h.size + 1, -1)
+    scale = np.abs(positions).max()
+    assert np.abs(c[:, :, 0] - positions[:-1]).max() <= 1e-12 * scale  # segment starts
+    assert np.abs(c.sum(axis=2) - positions[1:]).max() <= 1e-12 * scale  # segment ends
+    for r in range(1, p + 1):  # derivatives 1..p continuous at the interior knots
+        falling = np.array([np.prod(np.arange(j - r + 1, j + 1)) if j >= r else 0.0 for j in k])
+        start = c[:, :, r] * np.prod(np.arange(1, r + 1)) / h[:, None] ** r
+        end = (c * falling).sum(axis=2) / h[:, None] ** r
+        assert np.abs(end[:-1] - start[1:]).max() <= 1e-9 * np.abs(start).max(), r
+    # the given boundary velocities (0 here) are met exactly
+    assert np.abs(c[0, :, 1]).max() <= 1e-12 * scale and np.abs((c[-1] * k).sum(axis=1)).max() <= 1e-12 * scale
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"weight_smoothness": -1}, "optimized_durations.weight_smoothness: Input should be greater than or equal to 0"),
+        ({"weight_smoothness": 1e9}, "optimized_durations.weight_smoothness: Input should be less than or equal to 1000"),
+        ({"free_knot_states": "yes"}, "optimized_durations.free_knot_states: Input should be a valid boolean"),
+    ],
+)
+def test_bad_options_are_refused_naming_the_field(options, message):
+    from planner.errors import InvalidProblem
+
+    with pytest.raises(InvalidProblem) as raised:
+        min_time({**SEED_001, "optimized_durations": options})
+    assert message in raised.value.message
+
+
+@pytest.mark.parametrize("free", [False, True], ids=["family", "free_knot_states"])
+def test_position_bounds_are_nlp_constraints_and_are_met(free):
+    body = random_spline(22, 2, 5)  # unbounded, joint 1 overshoots its largest knot (1.76) to 2.021
+    unbounded = run({**body, "optimized_durations": {"free_knot_states": free}})["optimized_durations"]
+    bounded_body = {**body, "limits": {**body["limits"], "position": [[-1.0, 1.0], [0.0, 1.95]]}, "optimized_durations": {"free_knot_states": free}}
+    m = run(bounded_body)
+    entry = m["optimized_durations"]
+    assert entry["status"] == "ok" and entry["solver"] == "ipopt", entry
+    assert entry["duration"] < m["uniform_scaling"]["duration"]
+    assert entry["duration"] >= unbounded["duration"] * (1 - 1e-9)  # a constraint more
+    result = min_time({**bounded_body, "methods": ["optimized_durations"], "include_samples": True, "samples": 10_000})
+    positions = np.asarray(result["methods"]["optimized_durations"]["samples"]["position"])
+    assert positions[:, 1].max() <= 1.95 * (1 + 1e-9) and positions[:, 1].max() > 1.95 - 0.01  # the bound binds
