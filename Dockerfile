@@ -22,6 +22,14 @@ ENV PYTHONUNBUFFERED=1 \
     PIP_DISABLE_PIP_VERSION_CHECK=1 \
     PIP_ROOT_USER_ACTION=ignore
 
+# Pinocchio's wheel links the system's OpenMP runtime (libgomp.so.1), which the slim base does not carry.
+# Not pinned to a Debian revision (DL3008): the base image's release fixes it, and an exact revision would
+# break the build at the next point release.
+# hadolint ignore=DL3008
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends libgomp1 \
+    && rm -rf /var/lib/apt/lists/*
+
 RUN groupadd --gid 10001 planner \
     && useradd --no-log-init --uid 10001 --gid 10001 --create-home --shell /usr/sbin/nologin planner
 WORKDIR /home/planner

@@ -116,6 +116,10 @@ MAX_BRANCH_REPAIRS = 8
 """Jumps re-solved from the previous sample without the closed form, at most this many per path."""
 
 
+START_RESTARTS = 32
+"""Random starts tried for the first pose when the request gives no initial_configuration."""
+
+
 def follow_path(robot: Robot, targets: np.ndarray, task: str, start: np.ndarray, times: np.ndarray, options):
     """IK along targets (planner.robots.inverse_kinematics_along), warm-started from ``start``, every jump above
     ``options.branch_jump`` kept only if it is real: a closed form picks one of a continuum of solutions at a singular
@@ -211,6 +215,7 @@ class TaskPlan:
 
     def __init__(self, request: TaskPlanRequest, robot: Robot, law=None):
         self.request, self.robot = request, robot
+        self._start = None  # the initial configuration found when the request gives none
         self.space = request.task_space
         self.task = robot_task(robot, self.space)
         self.mapping = request.mapping
@@ -269,10 +274,23 @@ class TaskPlan:
         return times
 
     def initial_configuration(self) -> np.ndarray:
-        """The request's, or the robot's zero configuration clipped into its position limits."""
+        """The request's; else one that reaches the path's first pose, found from the middle of the position
+        ranges (0 clipped into a range open on a side) and, failing that, from START_RESTARTS random
+        configurations (a fixed seed, so the answer is repeatable); else that middle."""
         if self.request.initial_configuration is not None:
             return np.array(self.request.initial_configuration, dtype=float)
-        return np.clip(np.zeros(self.robot.dof), self.robot.position_limits[:, 0], self.robot.position_limits[:, 1])
+        if self._start is None:
+            from ..robots import inverse_kinematics
+
+            lower, upper = self.robot.position_limits[:, 0], self.robot.position_limits[:, 1]
+            middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, np.clip(0.0, lower, upper))
+            first = targets_of(self.target_at(np.array([self.law.start_time])), self.task)[0]
+            options = self.request.ik
+            found = inverse_kinematics(
+                self.robot, first, self.task, middle, tolerance=options.tolerance, max_iterations=options.max_iterations, restarts=START_RESTARTS
+            )
+            self._start = found.q if found.converged else middle
+        return self._start
 
     def target_at(self, times: np.ndarray) -> TaskSamples:
         """The timed task motion (target) at instants (K,)."""

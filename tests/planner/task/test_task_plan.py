@@ -326,3 +326,28 @@ def test_pose_waypoints_joint_spline_meets_every_waypoint(joint_spline):
         np.testing.assert_allclose(frame[:3, 3], pose["position"], atol=1e-9)
         assert Rotation.from_matrix(rotation.T @ frame[:3, :3]).magnitude() < 1e-9
     assert plan.joint_plan.trajectory(np.array([0.0, 2.5]), 1) == pytest.approx(np.zeros((2, 7)), abs=1e-9)  # rest at both ends
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5e"])
+def test_without_an_initial_configuration_the_first_pose_is_still_found(robot):
+    """From the middle of the position ranges (Panda's zero configuration sits on its joint-4 limit, where the
+    iteration stalls at 0.19 m) and random restarts: the plan reaches every pose, checked by forward kinematics."""
+    body = {
+        "robot": robot,
+        "task_space": "position",
+        "path": {"type": "line", "start": [0.4, 0, 0.4], "goal": [0.4, 0.2, 0.4]},
+        "timing": {"duration": 2},
+    }
+    plan = task_plan(body)
+    model = catalogue_robot(robot)
+    checked = 0
+    for t in np.linspace(0, 2, 11):
+        k = int(np.argmin(np.abs(plan.joints.time - t)))
+        s = 10 * (t / 2) ** 3 - 15 * (t / 2) ** 4 + 6 * (t / 2) ** 5  # the default rest-to-rest quintic timing law
+        expected = np.array([0.4, 0.2 * s, 0.4])
+        if abs(plan.joints.time[k] - t) < 1e-12:
+            assert np.allclose(model.forward(plan.joints.position[k])[:3, 3], expected, atol=1e-9)
+            checked += 1
+    assert checked == 11
+    lower, upper = model.position_limits[:, 0], model.position_limits[:, 1]
+    assert np.all(plan.joints.position >= lower - 1e-12) and np.all(plan.joints.position <= upper + 1e-12)
