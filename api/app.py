@@ -32,7 +32,7 @@ def families_table() -> str:
 
 
 DESCRIPTION = f"""\
-Joint-space trajectory planning: the same JSON as the Python call `planner.plan(body)`.
+Trajectory planning for robot joints and tool paths: the same JSON as the Python calls `planner.plan(body)` and `planner.task_plan(body)`.
 
 {families_table()}
 

@@ -37,3 +37,32 @@ class NumpyJSONResponse(JSONResponse):
 
     def render(self, content: Any) -> bytes:
         return dumps(content)
+
+
+CSV_MEDIA_TYPE = "text/csv; charset=utf-8"
+
+
+def wants_csv(accept: str | None) -> bool:
+    """True when an Accept header asks for text/csv before JSON: text/csv listed with q > 0 and at least
+    application/json's q (JSON first at equal q when it is listed first; wildcards count for JSON)."""
+    if not accept:
+        return False
+    best: dict[str, tuple[float, int]] = {}
+    for order, part in enumerate(accept.split(",")):
+        media, *parameters = (item.strip() for item in part.split(";"))
+        quality = 1.0
+        for parameter in parameters:
+            key, _, value = parameter.partition("=")
+            if key.strip().lower() == "q":
+                try:
+                    quality = float(value)
+                except ValueError:
+                    quality = 0.0
+        media = media.lower()
+        if media not in best or quality > best[media][0]:
+            best[media] = (quality, -order)
+    csv = best.get("text/csv")
+    if csv is None or not csv[0] > 0:
+        return False
+    json = max((best[m] for m in ("application/json", "application/*", "*/*") if m in best), default=(0.0, 0))
+    return csv > json

@@ -12,7 +12,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
+import planner
 import problems
+from planner.contract import csv_text
 from planner.families import MethodName
 from planner.limits import POSITION, QUANTITIES
 
@@ -104,8 +106,10 @@ class ColumnSamples(BaseModel):
 
 
 class RosTime(BaseModel):
-    sec: int
-    nanosec: int
+    """builtin_interfaces/msg/Duration: the time from the start, rounded to the nanosecond."""
+
+    sec: int = Field(description="Whole seconds.")
+    nanosec: int = Field(description="Nanoseconds, 0 <= nanosec < 1e9.")
 
 
 class RosPoint(BaseModel):
@@ -116,10 +120,21 @@ class RosPoint(BaseModel):
 
 
 class RosSamples(BaseModel):
-    """profile_format 'ros': trajectory_msgs/JointTrajectory-style."""
+    """profile_format 'ros2' (or 'ros', the same JSON): trajectory_msgs/msg/JointTrajectory."""
 
     joint_names: list[str]
     points: list[RosPoint]
+
+
+class DurationRounding(BaseModel):
+    """duration_rounding 'up_to_period': the uniform stretch to a whole number of sample periods."""
+
+    factor: float = Field(description="New duration / old duration (>= 1; 1 when the duration already was a whole number of periods).")
+    duration: float = Field(description="The rounded duration, periods x period (s).")
+    period: float = Field(description="The sample period (s).")
+    periods: int = Field(description="The whole number of periods: every sample step is exactly one period.")
+    unrounded_duration: float = Field(description="The duration before rounding (after time_scaling 'apply', if given) (s).")
+    notes: list[str] = Field(description="Side effects: non-zero boundary velocities and accelerations are divided by factor and factor^2.")
 
 
 class SolverInfo(BaseModel):
@@ -178,7 +193,14 @@ class PlanResponse(BaseModel):
         description="null without velocity, acceleration or jerk limits (position bounds alone: scaling does not change positions) "
         "or with time_scaling 'none'."
     )
-    samples: ColumnSamples | RosSamples
+    duration_rounding: DurationRounding | None = Field(
+        None,
+        description="With duration_rounding 'up_to_period' only. The returned motion is the stretched one: a reported time_scaling is "
+        "restated for it (factor divided by the stretch), an applied one is the scaling before the stretch.",
+    )
+    samples: ColumnSamples | RosSamples = Field(
+        description="The first and last samples (and knots) hold the body's boundary values exactly; profile_format 'ros2'/'ros': points."
+    )
     solver: SolverInfo
     task_space: TaskSpace | None = Field(None, description="With a robot only: the task path by forward kinematics and its singularities.")
 
@@ -222,7 +244,6 @@ ROS_PROFILE = {
     "profile_format": "ros",
     "joint_names": ["shoulder", "elbow"],
 }
-
 PLAN_EXAMPLES: dict[str, dict] = {
     "seed_001_cubic_spline": {
         "summary": "Seed 001: cubic spline through 4 knots, V=250, A=1000",
@@ -256,3 +277,6 @@ PLAN_EXAMPLES: dict[str, dict] = {
         "value": ROS_PROFILE,
     },
 }
+
+CSV_EXAMPLE = csv_text(planner.plan({**ROS_PROFILE, "profile_format": "columns"})["samples"], ROS_PROFILE["joint_names"])
+"""The CSV answer to the ROS example's body with column samples (5 samples), shown in the docs."""

@@ -1,4 +1,4 @@
-"""Joint-space trajectory planning: problem families as coefficient-space QPs, with exact analysis.
+"""Trajectory planning: problem families as coefficient-space QPs and closed-form profiles, with exact analysis; robots and task-space paths.
 
     >>> import planner
     >>> plan = planner.cubic_spline([1, 2, 2.5, 4], [45, 90, -45, 45], limits={"velocity": 250, "acceleration": 1000})

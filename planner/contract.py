@@ -1,9 +1,11 @@
 """The JSON of a ``Plan``: the one serializer of the POST /v1/plan contract.
 
 ``response(plan, lists)`` builds the response dict: coefficients in the problem's basis, knot states, exact
-peaks, samples (columns or ROS points), the exact position extremes (with position limits), the limit check,
-the time scaling, the solver and, for a body with a ``robot``, the task space (``task_space``: forward
-kinematics at the sample instants and the singularity report). With ``lists``
+peaks, samples (columns, or ROS 2 JointTrajectory points), the exact position extremes (with position limits),
+the limit check, the time scaling, the duration rounding (with ``duration_rounding``), the solver and, for a
+body with a ``robot``, the task space (``task_space``: forward kinematics at the sample instants and the
+singularity report). The first and last samples and knots hold the body's own boundary values exactly
+(``planner.plan.exact_states``). ``csv_text(samples, joint_names)`` is the CSV of column samples. With ``lists``
 every number is a plain Python float or int (``planner.plan``); without, the large fields are numpy arrays
 (the service serializes them with orjson). Both carry the same numbers, bit for bit.
 """
@@ -13,6 +15,7 @@ from __future__ import annotations
 import gc
 
 import numpy as np
+import orjson
 
 from .analysis import LimitsCheck, PositionRange, TimeScaling, check_coefficients
 from .sampling import sample_times
@@ -25,6 +28,7 @@ def response(plan, lists: bool = True, release: bool = False) -> dict:
     problem, trajectory = plan.problem, plan.trajectory
     peak, knots = plan.peak_table, plan.knot_states
     arrays = evaluate(trajectory, problem)
+    exact_ends(arrays[4], knots, plan.exact_knot_states)
     robot = plan.robot
     if robot is not None:  # the task path by forward kinematics at the sample instants, and its singularities
         from .task.forward import forward_report
@@ -38,6 +42,8 @@ def response(plan, lists: bool = True, release: bool = False) -> dict:
         body["position_extremes"] = position_extremes_json(plan.position_range)
     body["limits_check"] = limits_check_json(plan.limits_check, problem.limit_sources)
     body["time_scaling"] = time_scaling_json(plan.time_scaling)
+    if plan.duration_rounding is not None:
+        body["duration_rounding"] = duration_rounding_json(plan.duration_rounding)
     body["solver"] = plan.solver
     if robot is not None:
         body["task_space"] = task_space
@@ -96,6 +102,27 @@ def time_scaling_json(scaling: TimeScaling | None) -> dict | None:
     }
 
 
+def duration_rounding_json(rounding) -> dict:
+    """{factor, duration, period, periods, unrounded_duration, notes} of a planner.plan.DurationRounding."""
+    return {
+        "factor": rounding.factor,
+        "duration": rounding.duration,
+        "period": rounding.period,
+        "periods": rounding.periods,
+        "unrounded_duration": rounding.unrounded_duration,
+        "notes": list(rounding.notes),
+    }
+
+
+def exact_ends(sampled: np.ndarray, knots: np.ndarray, exact: np.ndarray) -> None:
+    """Write the body's exact values into the first and last samples (in place): sampled (>=3, T, dof)
+    position, velocity, acceleration (jerk untouched) at instants that start at the first break and end at
+    the last; knots, exact: (3, m+1, dof) knot states and where they are the body's own values."""
+    for sample, knot in ((0, 0), (-1, -1)):
+        given = exact[:, knot]
+        sampled[:3, sample][given] = knots[:, knot][given]
+
+
 class paused_gc:
     """Pause the cyclic garbage collector while building large lists of lists (no cycles are made);
     for a 10k-knot response its repeated young-generation passes cost more than the building itself.
@@ -140,7 +167,7 @@ def describe(problem, arrays: tuple, peak: dict, knots: np.ndarray, lists: bool 
     segments = [
         {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c} for i, (d, c) in enumerate(zip(degrees, per_segment))
     ]
-    if problem.profile_format == "ros":
+    if problem.profile_format in ("ros", "ros2"):
         samples = ros_points(times, sampled, bounds[0], problem.joint_names or [f"joint_{j}" for j in range(dof)])
     else:
         samples = {"time": times, "position": sampled[0], "velocity": sampled[1], "acceleration": sampled[2], "jerk": sampled[3]}
@@ -163,7 +190,9 @@ def describe(problem, arrays: tuple, peak: dict, knots: np.ndarray, lists: bool 
 
 
 def ros_points(times: np.ndarray, sampled: np.ndarray, start: float, joint_names: list[str]) -> dict:
-    """Samples as trajectory_msgs/JointTrajectory: joint_names and points with time_from_start {sec, nanosec}.
+    """Samples as trajectory_msgs/msg/JointTrajectory JSON: joint_names and points {positions, velocities,
+    accelerations, time_from_start {sec, nanosec}} (builtin_interfaces/msg/Duration: the time from the start
+    rounded to the nanosecond, nanosec in [0, 1e9)).
 
     times: (T,) [s]; sampled: (>=3, T, dof) position, velocity, acceleration at them."""
     nanoseconds = np.rint((times - start) * 1e9).astype(np.int64)
@@ -182,3 +211,27 @@ def ros_points(times: np.ndarray, sampled: np.ndarray, start: float, joint_names
             for i in range(times.size)
         ],
     }
+
+
+def csv_text(samples: dict, joint_names: list[str]) -> str:
+    """Column samples of a response (``response(plan)["samples"]`` with profile_format "columns", or its JSON
+    parsed back) as CSV: a header ``time [s]`` then ``<joint> position``, ``<joint> velocity``, ``<joint>
+    acceleration`` per joint (the body's units, per s and per s^2), one row per sample instant, each number
+    its shortest round-trip decimal, the same text as in the JSON (parsing gives back the JSON's floats bit for
+    bit), CRLF line ends (RFC 4180).
+    joint_names: one per joint (the body's, else joint_0, joint_1, ...)."""
+    header = ["time [s]"] + [f"{name} {quantity}" for name in joint_names for quantity in ("position", "velocity", "acceleration")]
+    time = np.asarray(samples["time"], dtype=float)
+    table = np.empty((time.size, 1 + 3 * len(joint_names)))
+    table[:, 0] = time
+    for k, quantity in enumerate(("position", "velocity", "acceleration")):
+        table[:, 1 + k :: 3] = np.asarray(samples[quantity], dtype=float).reshape(time.size, len(joint_names))
+    rows = orjson.dumps(table, option=orjson.OPT_SERIALIZE_NUMPY)  # [[...],[...]]: each float's shortest round-trip text, as the JSON's
+    return ",".join(_csv_field(name) for name in header) + "\r\n" + rows[2:-2].replace(b"],[", b"\r\n").decode("ascii") + "\r\n"
+
+
+def _csv_field(text: str) -> str:
+    """A header field, quoted when it holds a comma, quote or line break (RFC 4180)."""
+    if any(c in text for c in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text

@@ -2,26 +2,28 @@
 its JSON response (the contract of POST /v1/plan).
 
 parse (pydantic, typed errors) -> family solve (coefficient-space QP, ``planner.families``) -> ``Plan``
-(trajectory, exact peaks, position extremes, knot states, limit check, uniform time scaling) ->
-``planner.contract`` (the JSON).
+(trajectory, exact peaks, position extremes, knot states with the body's values exact, limit check, uniform
+time scaling, then the stretch to whole sample periods of ``duration_rounding``) -> ``planner.contract`` (the JSON).
 ``solve_problem`` returns the response with numpy arrays inside (the service serializes them with orjson);
 ``plan`` returns plain JSON types. Both carry the same numbers.
 """
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from . import analysis, contract
-from .analysis import LimitsCheck, PositionRange, TimeScaling, check_derivatives
+from .analysis import Binding, LimitsCheck, PositionRange, TimeScaling, check_derivatives
 from .errors import InvalidProblem, SolverFailure
 from .families import FAMILIES, PlanProblem
 from .limits import QUANTITIES
 from .messages import problem_errors
-from .sampling import sample_times
+from .sampling import check_sample_count, sample_times
 from .trajectory import PiecewisePolynomial
 
 _ADAPTER = TypeAdapter(PlanProblem)
@@ -45,6 +47,56 @@ def validate(adapter: TypeAdapter, body):
 def parse_problem(body: dict):
     """Validate a plan body; raises InvalidProblem naming every broken field and rule."""
     return validate(_ADAPTER, body)
+
+
+@dataclass(frozen=True)
+class DurationRounding:
+    """The stretch of ``duration_rounding: "up_to_period"``: t' = t0 + factor (t - t0).
+
+    factor: new duration / old duration (>= 1; 1 when already whole); duration: the new one, periods x
+    period [s]; period: the sample period [s]; periods: the whole number of periods; unrounded_duration [s];
+    notes: side effects (non-zero boundary velocities and accelerations are divided by factor and factor^2)."""
+
+    factor: float
+    duration: float
+    period: float
+    periods: int
+    unrounded_duration: float
+    notes: tuple[str, ...] = ()
+
+
+EXACT_TOLERANCE = 1e-8
+"""A given value replaces the evaluated one only when they agree within this, relative to the problem's scale
+(planner.qp.CONDITION_TOLERANCE, which every solve already meets): never a value the motion does not have."""
+
+
+def exact_states(problem, trajectory: PiecewisePolynomial, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The knot states (3, m+1, dof) with the body's own values written in: the knot positions at the breaks
+    (every break when the trajectory's breaks are the problem's knots, else the first and last), and the
+    boundary velocities and accelerations (``problem.boundary_derivatives()``) at the first and last break.
+
+    Each given value replaces the evaluated one where they agree within EXACT_TOLERANCE of the scale (the
+    largest given position, velocity x h, acceleration x h^2, h the end segment's duration (at least 1e-6 of
+    the whole): position units, as the solve's condition check), so a rounding error such as 0.9999999999999982 for 1 goes, while a value
+    the family does not impose is never written. Returns (states, exact (3, m+1, dof) bool)."""
+    states = states.copy()
+    exact = np.zeros(states.shape, dtype=bool)
+    positions = np.asarray(problem.knot_positions, dtype=float)
+    m1 = states.shape[1]
+    if positions.shape[0] == m1:
+        given = [(0, slice(None), positions, 1.0)]
+    else:
+        given = [(0, 0, positions[0], 1.0), (0, -1, positions[-1], 1.0)]
+    intervals, floor = trajectory.intervals, 1e-6 * trajectory.duration  # floor: a zero-length end phase weighs nothing
+    for (end, order), value in problem.boundary_derivatives().items():
+        index = 0 if end == "start" else -1
+        given.append((order, index, np.asarray(value, dtype=float), max(float(intervals[index]), floor) ** order))
+    scale = max(float(np.max(np.abs(value))) * weight for _, _, value, weight in given)
+    for order, index, value, weight in given:
+        close = np.abs(states[order, index] - value) * weight <= EXACT_TOLERANCE * scale
+        states[order, index] = np.where(close, value, states[order, index])
+        exact[order, index] |= close
+    return states, exact
 
 
 class Peaks:
@@ -120,10 +172,14 @@ class Plan:
         knots: np.ndarray | None = None,
         time_scaling: TimeScaling | None = None,
         position_range: PositionRange | None = None,
+        exact: np.ndarray | None = None,
+        duration_rounding: DurationRounding | None = None,
     ):
         self.problem, self.trajectory, self.solver = problem, trajectory, solver
         self._peak, self._knots, self.time_scaling = peak, knots, time_scaling
         self._position_range = position_range
+        self._exact = exact  # (3, m+1, dof) bool: the knot states that are the body's own values, written exactly
+        self.duration_rounding = duration_rounding
 
     # --- the analysis, computed once ---
     @property
@@ -153,10 +209,21 @@ class Plan:
 
     @property
     def knot_states(self) -> np.ndarray:
-        """(3, m+1, dof) position, velocity, acceleration at the breaks."""
+        """(3, m+1, dof) position, velocity, acceleration at the breaks; where the body gives a value (a knot
+        position, a boundary velocity or acceleration) it is that value exactly (see exact_states)."""
         if self._knots is None:
-            self._knots = self.trajectory.knot_states(3)
+            self._knots, self._exact = exact_states(self.problem, self.trajectory, self.trajectory.knot_states(3))
         return self._knots
+
+    @property
+    def exact_knot_states(self) -> np.ndarray:
+        """(3, m+1, dof) bool: True where knot_states holds the body's own value (written, not evaluated)."""
+        if self._exact is None:
+            if self._knots is None:
+                self.knot_states  # noqa: B018 (computes both)
+            else:
+                self._exact = np.zeros(self._knots.shape, dtype=bool)
+        return self._exact
 
     @property
     def peaks(self) -> Peaks:
@@ -211,14 +278,60 @@ class Plan:
             return self
         else:
             analysis.require_scalable(scaling.factor, True)
-        factor = scaling.factor
+        applied = TimeScaling(scaling.factor, scaling.duration, scaling.binding, True, scaling.notes)
+        return self._stretched(scaling.factor, applied, None)  # no longer on whole periods: no rounding record
+
+    def _stretched(self, factor: float, time_scaling: TimeScaling | None, rounding: DurationRounding | None, end: float | None = None) -> Plan:
+        """The Plan scaled uniformly by factor about its start (t' = t0 + factor (t - t0)), with these records;
+        end: the exact last break to set (a whole number of periods), else t0 + factor (tf - t0)."""
         trajectory = self.trajectory.scale_time(factor)
+        if end is not None and end != trajectory.end_time:  # the whole number of periods as the sample grid computes it
+            breaks = trajectory.breaks.copy()
+            breaks[-1] = end
+            trajectory = PiecewisePolynomial(
+                breaks, trajectory.coefficients, trajectory.degrees if trajectory.mixed_degrees else None, trajectory.extrapolate
+            )
         check_derivatives(trajectory)  # derivatives above the third divide by factor^4 or more
         knots = self.knot_states * (1.0 / factor) ** np.arange(3.0)[:, None, None]
         peak = analysis.scaled_peaks(self.peak_table, factor, self.trajectory.start_time)
-        applied = TimeScaling(scaling.factor, scaling.duration, scaling.binding, True, scaling.notes)
         extremes = self.position_range.scaled(factor, self.trajectory.start_time)  # the same positions, as the peaks: mapped
-        return Plan(self.problem, trajectory, self.solver, peak=peak, knots=knots, time_scaling=applied, position_range=extremes)
+        return Plan(
+            self.problem,
+            trajectory,
+            self.solver,
+            peak=peak,
+            knots=knots,
+            time_scaling=time_scaling,
+            position_range=extremes,
+            exact=self.exact_knot_states,
+            duration_rounding=rounding,
+        )
+
+    def rounded_to_period(self, period: float) -> Plan:
+        """The Plan stretched uniformly to a whole number of sample periods [s]: duration n period with
+        n = ceil(duration / period) (n = duration / period when that is whole within 1e-12 relative: factor
+        1), every sample step then exactly one period. A reported time scaling is restated for the stretched
+        motion (factor / stretch, the same scaled duration); an applied one is kept. Scaling by >= 1 only
+        lowers the peaks: a motion within its limits stays within them."""
+        start, duration = self.trajectory.start_time, self.duration
+        check_sample_count(self.problem, duration / period * (1 + 1e-12), period, duration)
+        ratio = duration / period
+        nearest = round(ratio)
+        if nearest >= 1 and abs(ratio - nearest) <= 1e-12 * ratio:  # already whole (up to rounding): factor 1
+            periods, factor = nearest, 1.0
+        else:
+            periods = math.ceil(ratio)
+            factor = periods * period / duration
+        end = start + period * periods
+        notes = analysis.boundary_notes(self.trajectory, self.knot_states) if factor != 1.0 else []
+        rounding = DurationRounding(factor, end - start, period, periods, duration, tuple(notes))
+        scaling = self.time_scaling
+        if scaling is not None and not scaling.applied:
+            binding = scaling.binding
+            if binding is not None:
+                binding = Binding(binding.joint, binding.quantity, start + factor * (binding.time - start), binding.scaled_time)
+            scaling = TimeScaling(scaling.factor / factor, scaling.duration, binding, False, scaling.notes)
+        return self._stretched(factor, scaling, rounding, end)
 
     def sample_times(self) -> np.ndarray:
         """(T,) the problem's sample instants over the trajectory (``samples`` or ``sample_period``) [s]."""
@@ -248,6 +361,8 @@ def solve(body, *, time_scaling: str | None = None) -> Plan:
             )
             if mode == "apply":
                 result = result.scaled()
+        if problem.duration_rounding == "up_to_period":
+            result = result.rounded_to_period(problem.sample_period)
         return result
 
 

@@ -265,7 +265,7 @@ def min_time_figure(body: dict, fmt: str = "png", title: str | None = None, samp
     _check_format(fmt)
     if not isinstance(body, dict):
         raise InvalidProblem("the body must be a JSON object")
-    request_body = {k: v for k, v in body.items() if k not in ("samples", "sample_period", "include_samples")}
+    request_body = {k: v for k, v in body.items() if k not in ("samples", "sample_period", "include_samples", "duration_rounding")}
     request = parse_min_time({**request_body, "include_samples": True, "samples": samples})
     _check_size(request)
     result = solve_min_time(request)

@@ -15,8 +15,9 @@ DEFAULT_SAMPLES = 101
 
 def sample_times(problem, start: float, end: float) -> np.ndarray:
     """Sample instants over [start, end] (T,), strictly increasing, always with start first and end last:
-    `samples` evenly spaced (default 101), or every `sample_period` (each step at most the period, up to
-    the rounding of the times; the last one is shorter unless the period divides the duration).
+    `samples` evenly spaced (default 101; exactly that many, both ends included), or every `sample_period`
+    (start + k period; each step at most the period, up to the rounding of the times; the last one is shorter
+    unless the period divides the duration, which ``duration_rounding: "up_to_period"`` makes it do).
     Raises InvalidProblem above the caps, and where the spacing is below the resolution of the times."""
     if problem.sample_period is None:
         count = problem.samples or DEFAULT_SAMPLES
@@ -27,13 +28,7 @@ def sample_times(problem, start: float, end: float) -> np.ndarray:
         return times
     period = problem.sample_period
     steps = (end - start) / period * (1 + 1e-12)  # may be inf for a denormal period
-    if not steps < min(CAPS.max_samples, CAPS.max_sample_values // problem.dof):
-        count = f"{math.floor(steps) + 2}" if math.isfinite(steps) else "unboundedly many"
-        raise InvalidProblem(
-            f"sample_period {period!r} over the duration {end - start!r} gives {count} samples x {problem.dof} joints, "
-            f"above the caps ({CAPS.max_samples} samples, {CAPS.max_sample_values} values)",
-            loc=("sample_period",),
-        )
+    check_sample_count(problem, steps, period, end - start)
     _check_resolution(min(period, end - start), start, end, "sample_period")
     count = math.floor(steps) + 1
     times = start + period * np.arange(count)
@@ -42,6 +37,18 @@ def sample_times(problem, start: float, end: float) -> np.ndarray:
     else:  # a shorter last step (a single step when the period is longer than the duration)
         times = np.append(times, end)
     return times
+
+
+def check_sample_count(problem, steps: float, period: float, duration: float) -> None:
+    """Raise InvalidProblem when sampling every period [s] over duration [s] (steps: duration / period, a
+    little more) would pass the caps on samples and on samples x joints."""
+    if not steps < min(CAPS.max_samples, CAPS.max_sample_values // problem.dof):
+        count = f"{math.floor(steps) + 2}" if math.isfinite(steps) else "unboundedly many"
+        raise InvalidProblem(
+            f"sample_period {period!r} over the duration {duration!r} gives {count} samples x {problem.dof} joints, "
+            f"above the caps ({CAPS.max_samples} samples, {CAPS.max_sample_values} values)",
+            loc=("sample_period",),
+        )
 
 
 def _ulp(start: float, end: float) -> float:

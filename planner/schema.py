@@ -232,8 +232,15 @@ class Problem(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     limits: Limits | None = Field(None, description="Joint limits to check against (and to scale time to).")
-    samples: StrictInt | None = Field(None, ge=2, le=CAPS.max_samples, description="Number of evenly spaced sample instants (default 101).")
+    samples: StrictInt | None = Field(
+        None, ge=2, le=CAPS.max_samples, description="Number of evenly spaced sample instants, both ends included (default 101)."
+    )
     sample_period: PositiveNumber | None = Field(None, description="Sample every this many seconds instead (the end is always included).")
+    duration_rounding: Literal["none", "up_to_period"] = Field(
+        "none",
+        description="up_to_period (with sample_period): stretch the duration to a whole number of periods by exact uniform time scaling "
+        "(after time_scaling 'apply'), so that every sample step is exactly one period; none: keep the duration (the last step may be shorter).",
+    )
     basis: Literal["local", "normalized", "absolute"] = Field(
         "local",
         description="Power basis of the returned coefficients: local (t - t_i), normalized ((t - t_i)/h_i) or absolute (t).",
@@ -242,12 +249,13 @@ class Problem(BaseModel):
         None,
         description="Uniform time scaling to the limits: report the factor (default with limits), apply it, or none.",
     )
-    profile_format: Literal["columns", "ros"] = Field(
+    profile_format: Literal["columns", "ros", "ros2"] = Field(
         "columns",
-        description="columns: samples as time/position/velocity/acceleration/jerk rows; ros: trajectory_msgs/JointTrajectory-style points.",
+        description="columns: samples as time/position/velocity/acceleration/jerk rows; ros2: trajectory_msgs/msg/JointTrajectory JSON "
+        "(joint_names, points with time_from_start {sec, nanosec}); ros: the same points (the earlier name).",
     )
     joint_names: Annotated[list[Annotated[str, Field(min_length=1, max_length=64)]], Field(max_length=CAPS.max_joints)] | None = Field(
-        None, description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'."
+        None, description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'/'ros2' and the CSV header."
     )
     robot: Any = Field(None, description=ROBOT_DESCRIPTION, json_schema_extra={"type": ["string", "object", "null"]})
 
@@ -306,6 +314,41 @@ class Problem(BaseModel):
         """The planner.robots.Robot of ``robot``, or None."""
         return None if self.robot is None else robot_model(self.robot)
 
+    def boundary_derivatives(self) -> dict[tuple[str, int], np.ndarray]:
+        """{(end, order): (dof,) value}: the velocities (order 1) and accelerations (order 2) the motion has at its
+        "start" and "end" by the body (given, or fixed by the family: zero for rest-to-rest ends, a natural
+        spline's zero accelerations); a free end value is left out. The default reads the conventions of the
+        families: ``boundary_state()`` (via_points), ``start``/``goal`` states with velocity and acceleration,
+        the fields ``start_velocity``, ``end_velocity``, ``start_acceleration``, ``end_acceleration``, and a
+        cubic spline's ``boundary``. A family whose ends follow other fields overrides it. The response writes
+        these values into its first and last knot and sample (``planner.plan.exact_states``)."""
+        dof = self.dof
+        given = {}
+        names = {"start_velocity": ("start", 1), "end_velocity": ("end", 1), "start_acceleration": ("start", 2), "end_acceleration": ("end", 2)}
+        states = getattr(self, "boundary_state", None)
+        if callable(states):
+            for field, value in states().items():
+                if field in names and value is not None:
+                    given[names[field]] = np.asarray(value, dtype=float)
+            return given
+        for end, field in (("start", "start"), ("end", "goal")):
+            state = getattr(self, field, None)
+            if isinstance(state, BaseModel):
+                for order, name in ((1, "velocity"), (2, "acceleration")):
+                    value = getattr(state, name, None)
+                    if value is not None:
+                        given[end, order] = broadcast(f"{field}.{name}", value, dof)
+        for field, key in names.items():
+            value = getattr(self, field, None) if field in type(self).model_fields else None
+            if value is not None:
+                given[key] = broadcast(field, value, dof)
+        boundary = getattr(self, "boundary", None)
+        if boundary in ("natural", "periodic"):  # cubic spline: no end velocity is given; natural ends have zero acceleration
+            given = {key: value for key, value in given.items() if key[1] != 1}
+            if boundary == "natural":
+                given["start", 2] = given["end", 2] = np.zeros(dof)
+        return given
+
     @property
     def scaling_mode(self) -> str:
         if self.time_scaling is not None:
@@ -340,6 +383,12 @@ class Problem(BaseModel):
                 raise rule_error("samples", "give samples or sample_period, not both")
             if samples * dof > CAPS.max_sample_values:
                 raise rule_error("cap", f"samples x joints = {samples}x{dof} is above the cap {CAPS.max_sample_values}")
+        if self.duration_rounding != "none" and self.sample_period is None:
+            raise rule_error(
+                "duration_rounding",
+                f"duration_rounding '{self.duration_rounding}' rounds the duration up to a whole number of sample periods: give sample_period "
+                "(seconds), or leave duration_rounding 'none'",
+            )
         limits, position_bounds = {}, None
         if self.limits is not None:
             for q, value in self.limits.__dict__.items():  # the fields, in QUANTITIES order, then position

@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
-from fastapi import APIRouter, Body, Response
+import orjson
+from fastapi import APIRouter, Body, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 import planner
 from api.deps import SettingsDep, WorkerRunDep
-from api.responses import NumpyJSONResponse
-from api.schemas import PLAN_EXAMPLES, SEED_FOUR_THREE_FOUR, ErrorResponse, PlanResponse
+from api.responses import CSV_MEDIA_TYPE, NumpyJSONResponse, wants_csv
+from api.schemas import CSV_EXAMPLE, PLAN_EXAMPLES, SEED_FOUR_THREE_FOUR, ErrorResponse, PlanResponse
 from api.settings import Settings
+from planner.contract import csv_text
 from planner.families import PlanProblem
 from planner.sampling import DEFAULT_SAMPLES
 
@@ -49,7 +51,13 @@ def runs_in_worker(problem, settings: Settings) -> bool:
         200: {
             "model": PlanResponse,
             "description": "Coefficients, knots, exact peaks, limit check, time scaling, samples.",
-            "content": {"application/json": {"example": EXAMPLE_RESPONSE}},
+            "content": {
+                "application/json": {"example": EXAMPLE_RESPONSE},
+                CSV_MEDIA_TYPE: {
+                    "schema": {"type": "string"},
+                    "example": CSV_EXAMPLE,
+                },
+            },
         },
         413: {"model": ErrorResponse, "description": "Request body over the size cap (PLANNER_MAX_BODY_BYTES)."},
         422: {"model": ErrorResponse, "description": "A field breaks a rule, the problem is infeasible, or the solver failed."},
@@ -60,18 +68,48 @@ def runs_in_worker(problem, settings: Settings) -> bool:
         },
     },
 )
-async def plan(problem: PlanBody, settings: SettingsDep, run_in_worker: WorkerRunDep) -> Response:
-    """Solve one problem of a family (`method`): 4-3-4, cubic spline, quintic or via points.
+async def plan(
+    problem: PlanBody,
+    settings: SettingsDep,
+    run_in_worker: WorkerRunDep,
+    request: Request,
+    format: Annotated[
+        Literal["json", "csv"] | None,
+        Query(description="csv: the samples as text/csv (as `Accept: text/csv`); json: the JSON response whatever Accept says."),
+    ] = None,
+) -> Response:
+    """Solve one problem of a family (`method`).
 
     Units are yours, used consistently. Coefficients are ascending in the chosen `basis`; peaks are exact
     (from derivative roots), signed, with their instants. With `limits`, the answer checks them and reports
-    the minimal uniform time scaling (or applies it with `time_scaling: "apply"`).
+    the minimal uniform time scaling (or applies it with `time_scaling: "apply"`). With `?format=csv` or
+    `Accept: text/csv` the answer is the samples only, as CSV: `time [s]`, then position, velocity and
+    acceleration per joint (the body's units), every number round-trip exact.
     """
+    csv = format == "csv" or (format is None and wants_csv(request.headers.get("accept")))
+    if csv and problem.profile_format != "columns":
+        raise planner.InvalidProblem(
+            f"profile_format '{problem.profile_format}' shapes the JSON samples, but CSV was asked for (format=csv or Accept: text/csv), "
+            "whose rows are the sample columns: leave profile_format out (or 'columns'), or ask for JSON",
+            loc=("profile_format",),
+        )
     if runs_in_worker(problem, settings):  # awaited without a thread; 503 at once when the queue is full
-        return Response(await run_in_worker("plan", problem), media_type="application/json")  # JSON bytes
-    return await run_in_threadpool(_solve_here, problem)  # a cheap plan: never behind the solver workers
+        data = await run_in_worker("plan", problem)  # JSON bytes
+        if csv:
+            return await run_in_threadpool(_csv_response, orjson.loads(data)["samples"], problem)
+        return Response(data, media_type="application/json")
+    return await run_in_threadpool(_solve_here, problem, csv)  # a cheap plan: never behind the solver workers
 
 
-def _solve_here(problem) -> Response:
+def _solve_here(problem, csv: bool = False) -> Response:
     """Solve and serialize in the server process (a thread of the server's pool)."""
-    return NumpyJSONResponse(planner.solve_problem(problem))
+    body = planner.solve_problem(problem)
+    if csv:
+        return _csv_response(body["samples"], problem)
+    return NumpyJSONResponse(body)
+
+
+def _csv_response(samples: dict, problem) -> Response:
+    """The column samples as text/csv, joints named as the body names them."""
+    names = problem.joint_names or [f"joint_{j}" for j in range(problem.dof)]
+    return Response(csv_text(samples, names), media_type=CSV_MEDIA_TYPE)

@@ -25,7 +25,7 @@ from pydantic import Field
 
 from .family import Family
 
-MODULES = ("four_three_four", "cubic_spline", "quintic", "via_points")
+MODULES = ("four_three_four", "cubic_spline", "quintic", "via_points", "trapezoidal", "double_s")
 FAMILIES: dict[str, Family] = {f.name: f for f in (import_module(f"{__package__}.{module}").FAMILY for module in MODULES)}
 """{method: Family}, in the order of MODULES."""
 

@@ -145,6 +145,13 @@ def run(context: MethodContext) -> MethodResult:
 
     request, trajectory, scaled, normalization = context.request, context.trajectory, context.baseline, context.normalization
     budget_s = context.remaining_s()
+    if "times" not in type(request).model_fields:  # trapezoidal, double_s: built from their limits, no knot times to choose
+        return MethodResult(
+            {
+                "status": "not_applicable",
+                "message": f"{request.method} takes no knot times to re-plan: it is built minimum-time under its limits already",
+            }
+        )
     if scaled is None:
         return MethodResult({"status": "not_applicable", "message": "no feasible starting point: uniform scaling is not applicable to this motion"})
     options = request.optimized_durations

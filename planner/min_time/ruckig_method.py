@@ -48,8 +48,12 @@ class RuckigOptions(BaseModel):
 
 
 def mode(request) -> str:
-    """The request's Ruckig mode: as given, else state_to_state for a single segment family (quintic), per_segment otherwise."""
-    return request.ruckig.mode or ("state_to_state" if request.method == "quintic" else "per_segment")
+    """The request's Ruckig mode: as given, else state_to_state for a single move (quintic; trapezoidal and double_s
+    between two positions), per_segment otherwise."""
+    if request.ruckig.mode:
+        return request.ruckig.mode
+    single_move = request.method == "quintic" or (request.method in ("trapezoidal", "double_s") and len(request.positions) == 2)
+    return "state_to_state" if single_move else "per_segment"
 
 
 REACH_TOLERANCE = 1e-6

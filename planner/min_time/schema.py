@@ -4,7 +4,7 @@ One subclass per plan family adds the min-time fields, discriminated by ``method
 so the family validators run unchanged and extra fields stay forbidden. ``limits`` is required.
 
 Plan fields that shape the plan response only (``basis``, ``time_scaling``, ``profile_format``,
-``joint_names``) are accepted and ignored: every method starts from the plan on the given times.
+``joint_names``, ``duration_rounding``) are accepted and ignored: every method starts from the plan on the given times.
 ``samples`` / ``sample_period`` set the sample instants of ``include_samples``.
 """
 

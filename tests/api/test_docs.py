@@ -6,6 +6,8 @@ import re
 
 import pytest
 
+from planner.families import FAMILIES
+
 CDN_MARKERS = ("cdn.", "unpkg", "googleapis", "jsdelivr", "cdnjs", "https://", "http://")
 
 
@@ -48,7 +50,7 @@ def openapi(client):
 def test_request_body_is_the_discriminated_union_with_described_fields(openapi):
     body = openapi["paths"]["/v1/plan"]["post"]["requestBody"]["content"]["application/json"]
     assert body["schema"]["discriminator"]["propertyName"] == "method"
-    assert set(body["schema"]["discriminator"]["mapping"]) == {"four_three_four", "cubic_spline", "quintic", "via_points"}
+    assert set(body["schema"]["discriminator"]["mapping"]) == set(FAMILIES)
     schemas = openapi["components"]["schemas"]
     spline = schemas["CubicSplineProblem"]["properties"]
     assert spline["times"]["description"] == "N >= 2 knot times in s, strictly increasing."

@@ -80,7 +80,10 @@ def test_a_lone_surrogate_in_a_string_says_strings_must_be_valid_unicode(client)
 def test_a_lone_surrogate_as_method_is_named_with_the_methods_that_exist(client):
     raw = '{"method": "\\ud800", "times": [1, 2], "positions": [1, 2]}'
     error = parsed(client.post("/v1/plan", content=raw.encode(), headers=JSON))["detail"][0]
-    assert error["msg"] == "method '\\ud800' is not a method: give one of 'four_three_four', 'cubic_spline', 'quintic' or 'via_points'"
+    assert (
+        error["msg"]
+        == "method '\\ud800' is not a method: give one of 'four_three_four', 'cubic_spline', 'quintic', 'via_points', 'trapezoidal' or 'double_s'"
+    )
 
 
 def test_a_valid_unicode_name_is_echoed_in_a_valid_answer(client):

@@ -85,7 +85,7 @@ def test_empty_body(client):
 
 
 OBJECT_NEEDED = 'the body must be a JSON object such as {"method": "cubic_spline", "times": [...], "positions": [...]}'
-METHODS = "'four_three_four', 'cubic_spline', 'quintic' or 'via_points'"
+METHODS = "'four_three_four', 'cubic_spline', 'quintic', 'via_points', 'trapezoidal' or 'double_s'"
 
 
 @pytest.mark.parametrize(
@@ -340,7 +340,7 @@ RULES = [
         {**SPLINE, "velocity_limit": 1},
         ["body", "cubic_spline", "velocity_limit"],
         "'velocity_limit' is not a field of method 'cubic_spline' (did you mean 'end_velocity'?); its fields are times, positions, "
-        "limits, samples, sample_period, basis, time_scaling, profile_format, joint_names, robot, boundary, start_velocity, end_velocity",
+        "limits, samples, sample_period, duration_rounding, basis, time_scaling, profile_format, joint_names, robot, boundary, start_velocity, end_velocity",
         id="extra_field",
     ),
     pytest.param(

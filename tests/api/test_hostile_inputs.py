@@ -196,7 +196,7 @@ BODY_CASES = [
     pytest.param(
         {**SPLINE, "method": "bezier"},
         "body",
-        "method 'bezier' is not a method: give one of 'four_three_four', 'cubic_spline', 'quintic' or 'via_points'",
+        "method 'bezier' is not a method: give one of 'four_three_four', 'cubic_spline', 'quintic', 'via_points', 'trapezoidal' or 'double_s'",
         id="unknown_method",
     ),
     pytest.param({**SPLINE, "basis": "chebyshev"}, "basis", "Input should be 'local', 'normalized' or 'absolute'", id="unknown_basis"),
@@ -370,7 +370,7 @@ def test_the_service_still_answers_every_seed_at_the_end(client):
 
 # --- issue 12: the categories found by attacking the running service ---
 
-ISSUE_12_METHODS = "'four_three_four', 'cubic_spline', 'quintic' or 'via_points'"
+ISSUE_12_METHODS = "'four_three_four', 'cubic_spline', 'quintic', 'via_points', 'trapezoidal' or 'double_s'"
 UNICODE_RULE = "strings and keys must be valid Unicode text"
 LIMITED = '"method": "cubic_spline", "times": [0, 1, 2], "positions": [0, 1, 0], "limits": {"velocity": 10, "acceleration": 100}'
 

@@ -27,7 +27,7 @@ def test_the_plot_body_is_either_request_union(openapi):
         assert union["discriminator"]["propertyName"] == "method"
         for ref in union["oneOf"]:
             name = ref["$ref"].removeprefix("#/components/schemas/")
-            assert "times" in openapi["components"]["schemas"][name]["properties"]  # /docs shows the fields
+            assert {"method", "limits"} <= set(openapi["components"]["schemas"][name]["properties"])  # /docs shows the fields
 
 
 @pytest.mark.parametrize(("body", "valid"), [({}, False), ({"method": "cubic_spline"}, False), (SEED_SPLINE, True), (SEED_QUINTIC, True)])

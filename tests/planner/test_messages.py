@@ -15,7 +15,7 @@ from planner.min_time.schema import MinTimeRequest
 from planner.plan import _ADAPTER as PLAN_ADAPTER
 
 SPLINE = {"method": "cubic_spline", "times": [0, 1, 2], "positions": [0, 1, 0]}
-METHODS = "'four_three_four', 'cubic_spline', 'quintic' or 'via_points'"
+METHODS = "'four_three_four', 'cubic_spline', 'quintic', 'via_points', 'trapezoidal' or 'double_s'"
 
 
 def union_members(union) -> dict:

@@ -7,6 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import planner
+from planner.errors import SolverFailure
 from planner.sampling import sample_times
 
 PROFILE = settings(max_examples=60, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
@@ -59,7 +60,12 @@ def test_valid_problems_interpolate_continuously_and_peaks_bound_samples(body):
 @PROFILE
 @given(valid_problem())
 def test_scaling_meets_the_limits(body):
-    result = planner.plan({**body, "time_scaling": "apply", "samples": 2001})
+    try:
+        result = planner.plan({**body, "time_scaling": "apply", "samples": 2001})
+    except SolverFailure as error:  # a tiny motion: its scaled higher derivatives (divided by factor^4, factor^5) overflow
+        factor = planner.solve(body).time_scaling.factor
+        assert "overflows" in str(error) and factor < 1e-50, (factor, error)
+        return
     assert result["limits_check"]["satisfied"]
     for quantity, limit in body["limits"].items():
         exact = max(abs(p["value"]) for p in result["peaks"][quantity])

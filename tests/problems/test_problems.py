@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 import planner
 import problems
-from api.app import app
+from api.app import create_app
 from planner.min_time import min_time
 
 LIBRARY = problems.all_problems()
@@ -21,7 +21,8 @@ CALLS = {"/v1/plan": planner.plan, "/v1/min-time": min_time, "/v1/task-plan": la
 
 @pytest.fixture(scope="module")
 def client():
-    with TestClient(app, raise_server_exceptions=False) as test_client:
+    # an app of its own: ending this client's lifespan must not put a shared app back to "starting"
+    with TestClient(create_app(), raise_server_exceptions=False) as test_client:
         yield test_client
 
 

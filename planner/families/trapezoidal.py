@@ -1,0 +1,169 @@
+"""Trapezoidal (LSPB) point-to-point motion (seed 002 Q6): per joint, constant acceleration, coast, constant
+deceleration (degrees 2-1-2), minimum time within the velocity and acceleration limits, or exactly ``duration``.
+Through vias the joints stop at each one (``stop_at_vias``), or follow straight legs joined by parabolic blends.
+
+The one-joint closed form is planner.profiles.trapezoidal; the synchronization across joints and the
+assembly into one PiecewisePolynomial (the union of the joints' phase boundaries) planner.profiles.synchronization.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Annotated, ClassVar, Literal
+
+import numpy as np
+from pydantic import Field, Strict, model_validator
+
+from ..caps import CAPS
+from ..errors import InfeasibleProblem, InvalidProblem
+from ..profiles import trapezoidal as profile
+from ..profiles.synchronization import JointPhases, ProfileKind, assemble, binding_phases, synchronize
+from ..schema import JointValues, Number, PositiveNumber, Problem, broadcast, check_joint_count, rule_error
+from .family import Family
+
+SYNCHRONIZATION_DESCRIPTION = (
+    "time: every joint takes the slowest joint's minimum time (or the duration), each re-profiled to it; phase: the joints move "
+    "on the straight joint-space line (collinear boundary velocities); none: each joint at its own minimum time, then holds its goal."
+)
+
+
+FIELD_NAMES = {
+    "goal_velocity": "end_velocity",
+    "velocity_limit": "limits.velocity",
+    "acceleration_limit": "limits.acceleration",
+    "jerk_limit": "limits.jerk",
+}
+"""The one-joint profiles' argument names as the body's fields (for the messages)."""
+
+
+class PointToPointProblem(Problem):
+    """Fields shared by the point-to-point profile families (trapezoidal, double_s)."""
+
+    positions: Annotated[
+        list[JointValues],
+        Field(min_length=2, max_length=CAPS.max_knots, description="[start, via..., goal] positions; the joints stop at every via."),
+    ]
+    start_time: Number = Field(0.0, description="Time of the start in s.")
+    start_velocity: JointValues = Field(0.0, description="Velocity at the start (units/s), within limits.velocity.")
+    end_velocity: JointValues = Field(0.0, description="Velocity at the goal (units/s), within limits.velocity.")
+    duration: PositiveNumber | None = Field(None, description="Take exactly this long (s) instead of the minimum time.")
+    synchronization: Literal["time", "phase", "none"] = Field("time", description=SYNCHRONIZATION_DESCRIPTION)
+
+    KIND: ClassVar[ProfileKind]
+    """The one-joint profile, set by each family."""
+    REQUIRED: ClassVar[tuple[str, ...]] = ()
+    """The limits needed for the minimum time (without a duration)."""
+    REQUIRED_WITH_DURATION: ClassVar[tuple[str, ...]] = ()
+    """The limits needed with a duration."""
+    WIDTH: ClassVar[int] = 3
+    """Coefficients per phase: degree + 1."""
+
+    def boundary(self) -> tuple[np.ndarray, ...]:
+        """start, goal, start_velocity, end_velocity: (dof,) each (start and goal: the first and last positions)."""
+        q = self.knot_positions
+        return q[0], q[-1], broadcast("start_velocity", self.start_velocity, self.dof), broadcast("end_velocity", self.end_velocity, self.dof)
+
+    def profile_limits(self) -> list[np.ndarray]:
+        """One (dof,) array per KIND.quantities (inf where not limited)."""
+        limits = self.limit_arrays
+        return [limits.get(q, np.full(self.dof, math.inf)) for q in self.KIND.quantities]
+
+    @model_validator(mode="after")
+    def _validate(self):
+        start = self.start_time
+        placeholder = [start + float(i) for i in range(len(self.positions))]  # the times are set below, from the profile
+        dof = self._finish(placeholder, self.positions)
+        for field in ("start_velocity", "end_velocity"):
+            check_joint_count(field, getattr(self, field), dof)
+        needed = self.REQUIRED_WITH_DURATION if self.duration is not None else self.REQUIRED
+        missing = []
+        for quantity in needed:
+            values = self.limit_arrays.get(quantity)
+            if values is None:
+                missing.append(f"limits.{quantity}")
+            elif not np.isfinite(values).all():
+                missing.append(f"limits.{quantity} (joint(s) {np.flatnonzero(~np.isfinite(values)).tolist()} have none)")
+        if missing:
+            because = "a duration" if self.duration is not None else "the minimum time"
+            raise rule_error("limits", f"{self.method} needs {' and '.join(missing)} for every joint to build {because}; give them in limits")
+        if self.duration is not None and len(self.positions) > 2:
+            raise rule_error("duration", f"duration is for a single move (2 positions), got {len(self.positions)} positions; leave it out for vias")
+        if self.duration is not None and not math.isfinite(start + self.duration):
+            raise rule_error("duration", f"start_time + duration = {start!r} + {self.duration!r} overflows floating point")
+        started = time.perf_counter()
+        try:
+            trajectory, info = self.plan_profiles()
+        except (InvalidProblem, InfeasibleProblem) as error:
+            where = ".".join(FIELD_NAMES.get(str(part), str(part)) for part in error.errors[0]["loc"]) or "body"
+            raise rule_error(error.kind, f"{where}: {error.message}") from None
+        private = self.__pydantic_private__
+        private["_times"] = np.array(info["arrival_times"])
+        private["_profile"] = (trajectory, {**info, "solve_time_s": time.perf_counter() - started})
+        return self
+
+    def plan_profiles(self):
+        _, _, v0, v1 = self.boundary()
+        return synchronize(
+            self.KIND, self.knot_positions, v0, v1, self.profile_limits(), self.synchronization, self.duration, self.start_time, self.WIDTH
+        )
+
+
+def _with_duration(q0, q1, v0, v1, velocity_limit, acceleration_limit, duration):
+    return profile.profile_with_duration(q0, q1, v0, v1, velocity_limit, None if math.isinf(acceleration_limit) else acceleration_limit, duration)
+
+
+class TrapezoidalProblem(PointToPointProblem):
+    """Trapezoidal (LSPB) velocity profile per joint, start to goal: minimum time within limits.velocity and
+    limits.acceleration (triangular when V^2/A >= |goal - start|), or exactly ``duration``."""
+
+    method: Literal["trapezoidal"]
+    stop_at_vias: Annotated[bool, Strict()] = Field(
+        True,
+        description="Through vias: true, stop at every via; false, linear segments with parabolic blends (the mstraj kind), "
+        "at rest at the ends only, passing near each via (the blend cuts the corner).",
+    )
+    KIND: ClassVar[ProfileKind] = ProfileKind("trapezoidal", ("velocity", "acceleration"), profile.minimum_time_profile, _with_duration)
+    REQUIRED: ClassVar[tuple[str, ...]] = ("velocity", "acceleration")
+
+    def plan_profiles(self):
+        if self.stop_at_vias or len(self.positions) == 2:
+            return super().plan_profiles()
+        _, _, v0, v1 = self.boundary()
+        if v0.any() or v1.any() or self.synchronization != "time":
+            raise InvalidProblem(
+                "stop_at_vias false blends through the vias from rest to rest, each leg time-synchronized: give start_velocity and "
+                "end_velocity 0 and synchronization 'time', or stop_at_vias true",
+                loc=("stop_at_vias",),
+            )
+        velocity, acceleration = self.profile_limits()
+        breaks, coefficients, arrivals = profile.blended_through_vias(self.knot_positions, velocity, acceleration, self.start_time)
+        joints = [JointPhases(breaks, coefficients[:, j]) for j in range(self.dof)]
+        info = {
+            "synchronization": "time",
+            "minimum_durations": [],
+            "arrival_times": arrivals.tolist(),
+            "binding_phases": binding_phases(joints, {"velocity": velocity, "acceleration": acceleration}),
+        }
+        return assemble(joints, self.WIDTH), info
+
+
+def solve(problem: PointToPointProblem):
+    """The validated problem's profile (built by its validator): (trajectory, solver info)."""
+    cached = problem.__pydantic_private__.get("_profile")
+    if cached is None:
+        started = time.perf_counter()
+        trajectory, info = problem.plan_profiles()
+        cached = trajectory, {**info, "solve_time_s": time.perf_counter() - started}
+    trajectory, info = cached
+    return trajectory, {"backend": f"closed-form-{problem.KIND.name.replace('_', '-')}", **info}
+
+
+FAMILY = Family(
+    "trapezoidal",
+    TrapezoidalProblem,
+    solve,
+    summary="trapezoidal (LSPB) velocity profile per joint, minimum time or a given duration; time, phase or no synchronization",
+    example="Robotics I exam of 7 January 2020, Ex. 4 Q6 (when a trapezoidal profile has a coast phase)",
+    positional=("positions",),
+)

@@ -1,0 +1,160 @@
+"""POST /v1/plan output options over HTTP: exact ends in the served JSON, ROS 2 points, CSV, whole periods."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+import numpy as np
+import pytest
+
+import planner
+from tests.planner.test_controller_output import RNG_SEEDS, bits, family_bodies, given_values
+
+QUANTITIES = ("position", "velocity", "acceleration")
+FAMILY_CASES = [(seed, name) for seed in RNG_SEEDS[:3] for name in family_bodies(0)]
+
+
+def post_json(client, body, **kwargs):
+    response = client.post("/v1/plan", json=body, **kwargs)
+    assert response.status_code == 200, response.text
+    assert response.headers["content-type"] == "application/json"
+    return json.loads(response.content)  # the served text, parsed by the standard library
+
+
+def post_csv(client, body, **kwargs) -> tuple[list[str], np.ndarray]:
+    response = client.post("/v1/plan", json=body, **kwargs)
+    assert response.status_code == 200, response.text
+    assert response.headers["content-type"] == "text/csv; charset=utf-8"
+    rows = list(csv.reader(io.StringIO(response.text, newline="")))
+    return rows[0], np.array([[float(x) for x in row] for row in rows[1:]])
+
+
+@pytest.mark.parametrize(("seed", "name"), FAMILY_CASES)
+def test_served_boundary_values_are_bit_exact_for_every_family(client, seed, name):
+    body = {**family_bodies(seed)[name], "samples": 7}
+    answer = post_json(client, body)
+    for (end, order), value in given_values(body).items():
+        index = 0 if end == "start" else -1
+        assert bits(answer["samples"][QUANTITIES[order]][index]) == bits(value), (end, QUANTITIES[order])
+        assert bits(answer["knots"][QUANTITIES[order]][index]) == bits(value), (end, QUANTITIES[order])
+    if "positions" in body:
+        assert bits(answer["knots"]["position"]) == bits(body["positions"])
+    points = post_json(client, {**body, "profile_format": "ros2"})["samples"]["points"]
+    for (end, order), value in given_values(body).items():
+        point = points[0 if end == "start" else -1]
+        assert bits(point[("positions", "velocities", "accelerations")[order]]) == bits(value)
+
+
+@pytest.mark.parametrize(("seed", "name"), FAMILY_CASES)
+@pytest.mark.parametrize("how", ["query", "accept"])
+def test_csv_is_the_json_samples_bit_for_bit(client, seed, name, how):
+    body = {**family_bodies(seed)[name], "sample_period": 0.05}
+    samples = post_json(client, body)["samples"]
+    kwargs = {"params": {"format": "csv"}} if how == "query" else {"headers": {"accept": "text/csv"}}
+    header, table = post_csv(client, body, **kwargs)
+    dof = len(samples["position"][0])
+    assert header == ["time [s]"] + [f"joint_{j} {q}" for j in range(dof) for q in QUANTITIES]
+    assert bits(table[:, 0]) == bits(samples["time"])
+    for k, quantity in enumerate(QUANTITIES):
+        assert bits(table[:, 1 + k :: 3]) == bits(samples[quantity])
+
+
+def test_csv_names_the_joints_of_the_body(client):
+    body = {**family_bodies(1)["quintic"], "samples": 3, "joint_names": ["shoulder", "elbow"]}
+    header, table = post_csv(client, body, params={"format": "csv"})
+    assert header == ["time [s]", *(f"{j} {q}" for j in ("shoulder", "elbow") for q in QUANTITIES)]
+    assert table.shape == (3, 7)
+
+
+def test_csv_of_a_plan_run_in_a_solver_worker(client):
+    """enforce_limits plans run in the worker pool, which answers JSON bytes: the CSV is built from them."""
+    body = {
+        "method": "via_points",
+        "times": [0, 1, 2.5, 4],
+        "positions": [0, 50, -20, 30],
+        "limits": {"velocity": 80, "acceleration": 300},
+        "enforce_limits": True,
+        "samples": 41,
+    }
+    samples = post_json(client, body)["samples"]
+    header, table = post_csv(client, body, headers={"accept": "text/csv;q=0.9, application/json;q=0.5"})
+    assert bits(table[:, 0]) == bits(samples["time"])
+    assert bits(table[:, 1::3]) == bits(samples["position"])
+    assert table[0, 1] == 0.0 and table[-1, 1] == 30.0
+
+
+@pytest.mark.parametrize(
+    "accept", ["application/json", "application/json, text/csv", "*/*", "text/csv;q=0", "text/html, */*;q=0.8", "text/csv;q=0.5, */*"]
+)
+def test_accept_headers_that_prefer_json_get_json(client, accept):
+    post_json(client, {**family_bodies(0)["quintic"], "samples": 3}, headers={"accept": accept})
+
+
+def test_format_json_overrides_an_accept_of_csv(client):
+    post_json(client, {**family_bodies(0)["quintic"], "samples": 3}, params={"format": "json"}, headers={"accept": "text/csv"})
+
+
+@pytest.mark.parametrize("profile_format", ["ros", "ros2"])
+def test_csv_with_a_ros_profile_format_is_refused_naming_the_field(client, profile_format):
+    response = client.post("/v1/plan", json={**family_bodies(0)["quintic"], "profile_format": profile_format}, params={"format": "csv"})
+    assert response.status_code == 422
+    detail = response.json()["detail"][0]
+    assert "profile_format" in detail["loc"] and "CSV" in detail["msg"]
+
+
+def test_duration_rounding_without_a_sample_period_is_a_422_saying_to_give_one(client):
+    response = client.post("/v1/plan", json={**family_bodies(0)["quintic"], "duration_rounding": "up_to_period"})
+    assert response.status_code == 422
+    assert "give sample_period" in response.json()["detail"][0]["msg"]
+
+
+def test_ros2_on_whole_periods_over_http(client):
+    body = {**family_bodies(2)["cubic_spline_natural"], "sample_period": 0.001, "duration_rounding": "up_to_period", "profile_format": "ros2"}
+    answer = post_json(client, body)
+    points = answer["samples"]["points"]
+    rounding = answer["duration_rounding"]
+    assert len(points) == rounding["periods"] + 1
+    nanoseconds = [p["time_from_start"]["sec"] * 1_000_000_000 + p["time_from_start"]["nanosec"] for p in points]
+    assert nanoseconds == [1_000_000 * k for k in range(len(points))]  # every step exactly 1 ms
+    assert all(0 <= p["time_from_start"]["nanosec"] < 1_000_000_000 for p in points)
+    assert bits(points[-1]["positions"]) == bits(body["positions"][-1])
+    assert bits(points[0]["accelerations"] + points[-1]["accelerations"]) == bits([0.0] * 4)
+
+
+def test_the_csv_answer_is_documented_in_openapi(client):
+    content = client.get("/openapi.json").json()["paths"]["/v1/plan"]["post"]["responses"]["200"]["content"]
+    assert "text/csv; charset=utf-8" in content
+    header = content["text/csv; charset=utf-8"]["example"].splitlines()[0]
+    assert header == "time [s],shoulder position,shoulder velocity,shoulder acceleration,elbow position,elbow velocity,elbow acceleration"
+
+
+@pytest.mark.parametrize("method", ["trapezoidal", "double_s"])
+def test_served_profile_families_end_bit_exact(client, method):
+    """The point-to-point profile families (when registered): exact ends over HTTP, CSV the same numbers."""
+    if method not in planner.FAMILIES:
+        pytest.skip(f"{method} is not registered")
+    start, goal = [0.1234567, -0.7654321], [1.3333333, 0.4444444]
+    body = {
+        "method": method,
+        "positions": [start, goal],
+        "end_velocity": [0.0123, 0.0],
+        "limits": {"velocity": 1.1, "acceleration": 2.3, "jerk": 9.1},
+        "sample_period": 0.004,
+        "duration_rounding": "up_to_period",
+    }
+    answer = post_json(client, body)
+    samples, knots = answer["samples"], answer["knots"]
+    factor = answer["duration_rounding"]["factor"]
+    assert bits(samples["position"][0] + samples["position"][-1]) == bits(start + goal)
+    assert bits(knots["position"][0] + knots["position"][-1]) == bits(start + goal)
+    assert bits(samples["velocity"][0]) == bits([0.0, 0.0])
+    assert bits(samples["velocity"][-1]) == bits(np.array([0.0123, 0.0]) * (1.0 / factor))
+    _, table = post_csv(client, body, params={"format": "csv"})
+    assert bits(table[:, 1::3]) == bits(samples["position"])
+
+
+def test_every_registered_family_is_covered_by_the_exact_end_tests():
+    covered = {body["method"] for body in family_bodies(0).values()} | {"trapezoidal", "double_s"}
+    assert set(planner.FAMILIES) <= covered, f"add a body for {sorted(set(planner.FAMILIES) - covered)} to the exact-end tests"

@@ -1,0 +1,286 @@
+"""Double-S one-joint profiles against Ruckig (independent time-optimal solver) and against their own invariants."""
+
+import math
+
+import numpy as np
+import pytest
+import ruckig
+
+from planner.errors import InfeasibleProblem, InvalidProblem
+from planner.profiles.double_s import Phases, minimum_time_profile, profile_with_duration
+
+
+def ruckig_trajectory(start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit):
+    """Ruckig's time-optimal one-DOF trajectory (zero boundary accelerations)."""
+    generator = ruckig.Ruckig(1)
+    parameters = ruckig.InputParameter(1)
+    parameters.current_position, parameters.current_velocity, parameters.current_acceleration = [start_position], [start_velocity], [0.0]
+    parameters.target_position, parameters.target_velocity, parameters.target_acceleration = [goal_position], [goal_velocity], [0.0]
+    parameters.max_velocity, parameters.max_acceleration, parameters.max_jerk = [velocity_limit], [acceleration_limit], [jerk_limit]
+    trajectory = ruckig.Trajectory(1)
+    result = generator.calculate(parameters, trajectory)
+    assert result in (ruckig.Result.Working, ruckig.Result.Finished)
+    return trajectory
+
+
+def random_case(rng, boundary_velocities=False):
+    start_position, goal_position = rng.uniform(-3.0, 3.0, 2)
+    velocity_limit, acceleration_limit, jerk_limit = 10.0 ** rng.uniform(-1.0, 1.0, 3)
+    start_velocity, goal_velocity = rng.uniform(-velocity_limit, velocity_limit, 2) if boundary_velocities else (0.0, 0.0)
+    return float(start_position), float(goal_position), float(start_velocity), float(goal_velocity), velocity_limit, acceleration_limit, jerk_limit
+
+
+def assert_matches_ruckig(case, profile, samples=50):
+    """Duration to 1e-9 relative; position and velocity at `samples` instants to 1e-8 of the case's scale. Returns the errors."""
+    trajectory = ruckig_trajectory(*case)
+    duration_error = abs(profile.duration() - trajectory.duration) / max(trajectory.duration, 1e-300)
+    assert duration_error <= 1e-9, (case, profile.duration(), trajectory.duration)
+    times = np.linspace(0.0, trajectory.duration, samples)
+    reference = np.array([[state[0] for state in trajectory.at_time(t)[:2]] for t in times])
+    position, velocity, _ = profile.states_at(times)
+    start_position, goal_position, start_velocity, goal_velocity, velocity_limit = case[:5]
+    position_scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position))
+    position_error = np.max(np.abs(position - reference[:, 0])) / position_scale
+    velocity_error = np.max(np.abs(velocity - reference[:, 1])) / velocity_limit
+    assert position_error <= 1e-8 and velocity_error <= 1e-8, (case, position_error, velocity_error)
+    return duration_error, position_error, velocity_error
+
+
+def assert_sound(profile, case, duration=None):
+    """Ends at the goal state (1e-12), continuous at the breaks (1e-12), peaks within the limits (1e-12 relative)."""
+    start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit = case
+    states = profile.break_states()
+    position_scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), 1e-300)
+    assert np.all(profile.durations >= 0.0)
+    assert np.all(np.abs(profile.jerks) <= jerk_limit * (1 + 1e-15))
+    assert abs(states[-1, 0] - goal_position) <= 1e-12 * position_scale
+    assert abs(states[-1, 1] - goal_velocity) <= 1e-12 * velocity_limit
+    assert abs(states[-1, 2]) <= 1e-12 * acceleration_limit
+    assert abs(profile.peak_velocity) <= velocity_limit * (1 + 1e-12)
+    assert abs(profile.peak_acceleration) <= acceleration_limit * (1 + 1e-12)
+    if duration is not None:
+        assert abs(profile.duration() - duration) <= 1e-12 * duration
+    # continuity: the polynomial of phase i evaluated at its end equals the start of phase i + 1
+    coefficients, durations = profile.coefficients(), profile.durations
+    for index in range(6):
+        c, tau = coefficients[index], durations[index]
+        end = (c[0] + tau * (c[1] + tau * (c[2] + tau * c[3])), c[1] + tau * (2 * c[2] + 3 * tau * c[3]), 2 * c[2] + 6 * c[3] * tau)
+        following = coefficients[index + 1]
+        assert abs(end[0] - following[0]) <= 1e-12 * position_scale
+        assert abs(end[1] - following[1]) <= 1e-12 * velocity_limit
+        assert abs(end[2] - 2 * following[2]) <= 1e-12 * acceleration_limit
+    # dense sampling never leaves the limits (velocity extremes are at the breaks, checked against samples here)
+    _, velocity, acceleration = profile.states_at(np.linspace(0.0, profile.duration(), 2001))
+    assert np.max(np.abs(velocity)) <= velocity_limit * (1 + 1e-12)
+    assert np.max(np.abs(acceleration)) <= acceleration_limit * (1 + 1e-12)
+
+
+def test_rest_to_rest_matches_ruckig_on_random_cases():
+    rng = np.random.default_rng(16)
+    worst = np.zeros(3)
+    for _ in range(250):
+        case = random_case(rng)
+        profile = minimum_time_profile(*case)
+        worst = np.maximum(worst, assert_matches_ruckig(case, profile))
+        assert_sound(profile, case)
+    assert np.all(worst <= [1e-9, 1e-8, 1e-8])
+
+
+def test_boundary_velocities_match_ruckig_on_random_feasible_cases():
+    rng = np.random.default_rng(61)
+    compared = 0
+    for _ in range(400):
+        case = random_case(rng, boundary_velocities=True)
+        try:
+            profile = minimum_time_profile(*case)
+        except InfeasibleProblem:
+            continue
+        assert_matches_ruckig(case, profile)
+        assert_sound(profile, case)
+        compared += 1
+    assert compared >= 300
+
+
+def test_without_constant_acceleration_phase():
+    # V = 10, A = 10, J = 1, dq = 1: A is never reached (peak acceleration sqrt(vp J) < A), nor V
+    case = (0.0, 1.0, 0.0, 0.0, 10.0, 10.0, 1.0)
+    profile = minimum_time_profile(*case)
+    assert profile.durations[1] == 0.0 and profile.durations[5] == 0.0 and profile.durations[3] == 0.0
+    peak = (1.0 * math.sqrt(1.0) / 2.0) ** (2.0 / 3.0)  # D(vp) = 2 vp sqrt(vp/J) = dq
+    assert profile.duration() == pytest.approx(4.0 * math.sqrt(peak / 1.0), rel=1e-14)
+    assert abs(profile.peak_acceleration) < 10.0
+    assert_matches_ruckig(case, profile)
+    assert_sound(profile, case)
+
+
+def test_without_cruise_with_constant_acceleration():
+    # V = 10 not reached, A = 1 reached (J = 10): vp^2/A + vp A/J = dq
+    case = (1.0, -4.0, 0.0, 0.0, 10.0, 1.0, 10.0)
+    profile = minimum_time_profile(*case)
+    assert profile.durations[3] == 0.0 and profile.durations[1] > 0.0
+    peak = (-0.1 + math.sqrt(0.01 + 4 * 5.0)) / 2.0
+    assert profile.peak_velocity == pytest.approx(-peak, rel=1e-14)
+    assert profile.peak_acceleration == pytest.approx(-1.0, rel=1e-14)
+    assert_matches_ruckig(case, profile)
+    assert_sound(profile, case)
+
+
+def test_with_cruise_duration_is_the_closed_form():
+    # every limit reached: T = dq/V + V/A + A/J (rest to rest, V J >= A^2)
+    case = (0.0, 10.0, 0.0, 0.0, 1.0, 0.5, 2.0)
+    profile = minimum_time_profile(*case)
+    assert profile.duration() == pytest.approx(10.0 / 1.0 + 1.0 / 0.5 + 0.5 / 2.0, rel=1e-14)
+    assert profile.peak_velocity == pytest.approx(1.0, rel=1e-15)
+    assert_matches_ruckig(case, profile)
+    assert_sound(profile, case)
+
+
+def test_zero_displacement_rest_to_rest_has_zero_duration():
+    profile = minimum_time_profile(0.7, 0.7, 0.0, 0.0, 1.0, 2.0, 3.0)
+    assert profile.duration() == 0.0
+    assert np.all(profile.break_states()[-1] == [0.7, 0.0, 0.0])
+    assert ruckig_trajectory(0.7, 0.7, 0.0, 0.0, 1.0, 2.0, 3.0).duration == pytest.approx(0.0, abs=1e-12)
+    position, velocity, acceleration = profile.states_at(np.array([0.0, 1.0]))
+    assert np.all(position == 0.7) and np.all(velocity == 0.0) and np.all(acceleration == 0.0)
+
+
+@pytest.mark.parametrize("start_velocity, goal_velocity", [(0.5, -0.2), (-0.3, 0.8), (0.4, -0.4), (0.0, 0.6), (-0.9, 0.0)])
+def test_zero_displacement_with_a_velocity_change(start_velocity, goal_velocity):
+    case = (0.2, 0.2, start_velocity, goal_velocity, 1.0, 1.5, 2.0)
+    profile = minimum_time_profile(*case)
+    assert profile.duration() > 0.0
+    assert_matches_ruckig(case, profile)
+    assert_sound(profile, case)
+    if start_velocity != -goal_velocity:  # v1 = -v0: the direct change covers 0 already, nothing to cruise on
+        longer = profile_with_duration(*case, 3.0 * profile.duration())
+        assert_sound(longer, case, duration=3.0 * profile.duration())
+
+
+def test_both_velocity_changes_reach_the_acceleration_limit():
+    # boundary velocities, A^2/J = 0.1 much less than both changes: the quadratic branch; V not reached
+    case = (0.0, 5.0, 0.5, 0.2, 10.0, 1.0, 10.0)
+    profile = minimum_time_profile(*case)
+    assert profile.durations[1] > 0.0 and profile.durations[5] > 0.0 and profile.durations[3] == 0.0
+    peak = profile.peak_velocity  # vp^2 + (A^2/J) vp + A c = 0, c = (u0 + u1) A/(2J) - (u0^2 + u1^2)/(2A) - dq
+    assert peak**2 + 0.1 * peak + (0.7 / 20.0 - 0.29 / 2.0 - 5.0) == pytest.approx(0.0, abs=1e-13)
+    assert_matches_ruckig(case, profile)
+    assert_sound(profile, case)
+
+
+def test_boundary_velocity_at_the_limit_cruises():
+    # start and goal at V in the direction of motion: cruise only, T = dq/V
+    profile = minimum_time_profile(0.0, 3.0, 2.0, 2.0, 2.0, 1.0, 1.0)
+    assert profile.duration() == pytest.approx(1.5, rel=1e-15)
+    assert np.count_nonzero(profile.durations) == 1
+
+
+def test_infeasible_boundary_velocities_name_the_field():
+    with pytest.raises(InfeasibleProblem, match="start_velocity 1.5 exceeds velocity_limit 1") as error:
+        minimum_time_profile(0.0, 1.0, 1.5, 0.0, 1.0, 1.0, 1.0)
+    assert error.value.errors[0]["loc"] == ("start_velocity",)
+    # stopping from 1 with A = J = 1 takes 2 s and covers 1 > 0.5: the joint would pass the goal
+    with pytest.raises(InfeasibleProblem, match="goal_velocity: the fastest change of velocity from 1 to 0.*covers 1, past the displacement 0.5"):
+        minimum_time_profile(0.0, 0.5, 1.0, 0.0, 1.0, 1.0, 1.0)
+    # the reference needs another profile type there: its time-optimal motion passes 0.5 and comes back
+    trajectory = ruckig_trajectory(0.0, 0.5, 1.0, 0.0, 1.0, 1.0, 1.0)
+    assert max(trajectory.at_time(t)[0][0] for t in np.linspace(0.0, trajectory.duration, 401)) > 0.5 + 1e-3
+    with pytest.raises(InvalidProblem, match="jerk_limit must be a finite number > 0"):
+        minimum_time_profile(0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0)
+
+
+def test_phases_evaluation_matches_its_coefficients_and_breaks():
+    profile = minimum_time_profile(0.0, 10.0, 0.0, 0.0, 1.0, 0.5, 2.0)
+    assert isinstance(profile, Phases)
+    breaks = profile.breaks()
+    assert breaks.shape == (8,) and breaks[0] == 0.0 and breaks[-1] == pytest.approx(profile.duration(), rel=1e-15)
+    coefficients = profile.coefficients()
+    assert coefficients.shape == (7, 4)
+    assert coefficients[3, 2] == 0.0 and coefficients[3, 3] == 0.0  # cruise: degree 1
+    assert coefficients[1, 3] == 0.0 and coefficients[5, 3] == 0.0  # constant acceleration: degree 2
+    # velocity from states_at against a central difference of the position
+    times, step = np.linspace(0.1, profile.duration() - 0.1, 200), 1e-6
+    position_after, position_before = profile.states_at(times + step)[0], profile.states_at(times - step)[0]
+    assert np.allclose((position_after - position_before) / (2 * step), profile.states_at(times)[1], atol=1e-7)
+
+
+def test_profile_with_duration_rest_to_rest_from_minimum_to_five_times():
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        case = random_case(rng)
+        minimum = minimum_time_profile(*case).duration()
+        for factor in (1.0, 1.0 + 1e-9, 1.01, 1.3, 2.0, 3.7, 5.0):
+            profile = profile_with_duration(*case, minimum * factor)
+            assert_sound(profile, case, duration=minimum * factor)
+            if factor > 1.0 + 1e-6:
+                assert abs(profile.peak_velocity) < abs(minimum_time_profile(*case).peak_velocity)
+
+
+def test_profile_with_duration_with_boundary_velocities():
+    rng = np.random.default_rng(8)
+    built = 0
+    for _ in range(200):
+        case = random_case(rng, boundary_velocities=True)
+        try:
+            minimum = minimum_time_profile(*case).duration()
+        except InfeasibleProblem:
+            continue
+        for factor in (1.0, 1.2, 2.0, 5.0):
+            try:
+                profile = profile_with_duration(*case, minimum * factor)
+            except InfeasibleProblem as error:
+                assert "the longest duration of a double-S profile (change, cruise, change) is" in error.message
+                longest = float(error.message.split("change) is ")[1].split(" s")[0])
+                assert_sound(profile_with_duration(*case, longest * (1 - 1e-7)), case, duration=longest * (1 - 1e-7))
+                assert minimum <= longest * (1 + 1e-9) and longest < minimum * factor
+                continue
+            assert_sound(profile, case, duration=minimum * factor)
+            built += 1
+    assert built >= 300
+
+
+def test_profile_with_duration_zero_displacement_stands_still():
+    profile = profile_with_duration(0.3, 0.3, 0.0, 0.0, 1.0, 1.0, 1.0, 2.5)
+    assert profile.duration() == 2.5
+    position, velocity, _ = profile.states_at(np.linspace(0.0, 2.5, 11))
+    assert np.all(position == 0.3) and np.all(velocity == 0.0)
+
+
+def test_too_short_duration_names_the_velocity_limit_needed():
+    # dq = 10, V = A = J = 1: minimum 12 s; in 10.5 s a cruise at vp with vp/A + A/J + dq/vp = 10.5
+    with pytest.raises(InfeasibleProblem, match="velocity_limit ([0-9.]+) would be needed") as error:
+        profile_with_duration(0.0, 10.0, 0.0, 0.0, 1.0, 1.0, 1.0, 10.5)
+    needed = float(error.value.message.split("velocity_limit ")[1].split(" ")[0])
+    assert needed == pytest.approx((9.5 - math.sqrt(9.5**2 - 40.0)) / 2.0, rel=1e-8)  # root of vp^2 - 9.5 vp + 10 = 0
+    assert minimum_time_profile(0.0, 10.0, 0.0, 0.0, needed * (1 + 1e-9), 1.0, 1.0).duration() <= 10.5
+
+
+def test_too_short_duration_without_cruise_names_acceleration_and_jerk():
+    # dq = 1, V = A = J = 1: no cruise, minimum 4 (1/2)^(1/3) s; only scaling the jerk (and the rest) helps
+    with pytest.raises(InfeasibleProblem, match="jerk_limit 32, acceleration_limit 8 and velocity_limit 2 would be needed") as error:
+        profile_with_duration(0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0)
+    assert error.value.errors[0]["loc"] == ("duration",)
+    assert minimum_time_profile(0.0, 1.0, 0.0, 0.0, 2.0, 8.0, 32.0).duration() == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("factor", [1.0, 1.5, 100.0])
+def test_short_jerk_phases_survive_a_long_cruise(factor):
+    # jerk phases of 7.5e-6 s beside a cruise of 4.3e5 s (x factor): they carry the acceleration and must stay
+    case = (-818.0166840606714, 688.4194777254693, 0.0, 0.0, 0.003496040255710228, 0.00584192974135717, 777.2287755404288)
+    minimum = minimum_time_profile(*case)
+    assert 0.0 < minimum.durations[0] < 1e-10 * minimum.duration()
+    profile = profile_with_duration(*case, minimum.duration() * factor)
+    assert np.all(profile.durations[[0, 2, 4, 6]] > 0.0)
+    if factor == 100.0:
+        assert profile.durations[0] < 1e-12 * profile.duration()  # below the duration-relative rounding threshold, still kept
+    assert_sound(profile, case, duration=minimum.duration() * factor)
+
+
+def test_too_short_duration_with_boundary_velocities_names_acceleration_and_jerk():
+    case = (0.0, 1.0, 0.3, 0.2, 1.0, 2.0, 5.0)
+    minimum = minimum_time_profile(*case).duration()
+    with pytest.raises(InfeasibleProblem, match="acceleration_limit ([0-9.]+) and jerk_limit ([0-9.]+) would be needed") as error:
+        profile_with_duration(*case, 0.8 * minimum)
+    words = error.value.message.split()
+    acceleration, jerk = float(words[words.index("acceleration_limit") + 1]), float(words[words.index("jerk_limit") + 1])
+    assert (acceleration / 2.0) ** 1.5 == pytest.approx(jerk / 5.0, rel=1e-7)  # A k^2, J k^3
+    assert minimum_time_profile(*case[:5], acceleration, jerk).duration() == pytest.approx(0.8 * minimum, rel=1e-7)
