@@ -283,7 +283,9 @@ class TaskPlan:
             from ..robots import inverse_kinematics
 
             lower, upper = self.robot.position_limits[:, 0], self.robot.position_limits[:, 1]
-            middle = np.where(np.isfinite(lower) & np.isfinite(upper), (lower + upper) / 2, np.clip(0.0, lower, upper))
+            bounded = np.isfinite(lower) & np.isfinite(upper)
+            middle = np.clip(0.0, lower, upper)
+            middle[bounded] = (lower[bounded] + upper[bounded]) / 2
             first = targets_of(self.target_at(np.array([self.law.start_time])), self.task)[0]
             options = self.request.ik
             found = inverse_kinematics(
