@@ -3,7 +3,7 @@
 | error | status |
 |---|---|
 | request validation (FastAPI/pydantic: types, NaN/Infinity, cross-field rules, broken JSON) | 422 |
-| ``planner.InvalidProblem``, ``InfeasibleProblem``, ``SolverFailure`` | 422 |
+| ``planner.InvalidProblem``, ``InfeasibleProblem``, ``ShapeNotSupported``, ``SolverFailure`` | 422 |
 | ``planner.SolverTimeout`` | 503 (Retry-After) |
 | body over ``max_body_size`` | 413, same JSON shape, with the size and the cap |
 | a body that is not UTF-8, or nested too deeply to parse (FastAPI: 400) | 422, like broken JSON |
@@ -38,6 +38,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from planner import InfeasibleProblem, InvalidProblem, PlannerError, SolverFailure, SolverTimeout
+from planner.errors import ShapeNotSupported
 from planner.families import PlanProblem
 from planner.messages import MAX_SHOWN_CHARS, bounded_text, clear_errors
 from planner.min_time.schema import MinTimeRequest
@@ -47,6 +48,7 @@ logger = logging.getLogger("api")
 PLANNER_ERROR_STATUS: dict[type[PlannerError], int] = {
     InvalidProblem: 422,
     InfeasibleProblem: 422,
+    ShapeNotSupported: 422,
     SolverFailure: 422,
     SolverTimeout: 503,
 }

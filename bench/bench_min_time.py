@@ -1,7 +1,9 @@
 """Minimum-time methods compared: verified duration, the peer's raw duration, solve time, the verified and the
 raw worst limit ratio (exact peaks) and whether the method keeps the planned path, per method and problem.
 
-    .venv/bin/python bench/bench_min_time.py
+    .venv/bin/python bench/bench_min_time.py                      # both tables
+    .venv/bin/python bench/bench_min_time.py --nlp                # the durations-NLP table only
+    .venv/bin/python bench/bench_min_time.py --nlp "7x20 spline"  # its rows whose problem name contains this
 
 Problems: seeds 000 (4-3-4), 001 (spline), 003 (quintic), 004 (via points) and a 7-joint, 20-knot spline.
 Solve times are the median of REPEATS runs after one warm-up run (imports and plugin loads excluded).
@@ -12,7 +14,9 @@ Then the durations-NLP table (optimized_durations as an IPOPT NLP): the seed 001
 (durations, solve times, their ratios, the worst verified limit ratio), and two jerk-limited via-point
 problems (degree 5, 7 joints x 10 and x 20 knots, Panda-like limits) against Ruckig per segment. Bars: duration
 <= 1.05 x TOPP-RA on the velocity/acceleration problems, solve time <= 3 x TOPP-RA on the 7 x 20 problem,
-duration <= Ruckig per segment on the jerk-limited ones.
+duration <= Ruckig per segment on the jerk-limited ones. Latest figures and what limits them: bench/README.md
+(met: seed 001 both settings, one 2 x 5 spline free, 7 x 20 solve time with the family's continuity; 7 x 20
+spline 1.128 x / 1.065 x free, jerk-limited 1.38 x / 1.08-1.10 x free).
 """
 
 from __future__ import annotations
@@ -93,9 +97,9 @@ JERK_WALL_TIME_S = 15.0
 """max_wall_time_s of the jerk-limited problems (the cap): their NLPs take seconds (one run each after the warm-up)."""
 
 
-def nlp_table() -> None:
+def nlp_table(only: str | None = None) -> None:
     """The NLP against TOPP-RA (velocity/acceleration) or Ruckig per segment (jerk): durations, times, ratios, bars;
-    each problem with the family's own continuity and with free_knot_states."""
+    each problem with the family's own continuity and with free_knot_states (only: the problems whose name has it)."""
     header = (
         f"{'problem':<17}{'free':<6}{'peer':<8}{'peer s':>9}{'peer ms':>9}{'start s':>9}{'NLP s':>9}{'NLP ms':>9}{'dur ratio':>10}"
         f"{'time ratio':>11}{'NLP ratio':>12}{'iters':>6}  C   status"
@@ -105,6 +109,8 @@ def nlp_table() -> None:
     print("-" * len(header))
     bars = []
     for name, (body, peer) in NLP_PROBLEMS.items():
+        if only is not None and only not in name:
+            continue
         for free in (False, True):
             options = {"free_knot_states": free, **({"max_wall_time_s": JERK_WALL_TIME_S} if peer == "ruckig" else {})}
             request = {**body, "methods": ["uniform_scaling", peer, "optimized_durations"], "optimized_durations": options}
@@ -138,6 +144,10 @@ def _cell(value, width: int, digits: int) -> str:
 
 
 def main() -> int:
+    if "--nlp" in sys.argv[1:]:
+        rest = [a for a in sys.argv[1:] if a != "--nlp"]
+        nlp_table(rest[0] if rest else None)
+        return 0
     for body in PROBLEMS.values():  # warm-up: imports, first toppra/ruckig calls
         min_time(body)
     header = (

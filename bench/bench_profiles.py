@@ -9,6 +9,12 @@ Ruckig ``calculate`` for the same joints, boundary states and limits, in the sam
 Each line also checks that both give the same duration (to 1e-9, relative). Ours is the whole plan: the
 body's validation, the closed-form profiles, their synchronization, the PiecewisePolynomial, its exact peaks,
 the limit check and the uniform time-scaling report; Ruckig's is its calculation alone.
+
+    .venv/bin/python bench/bench_profiles.py --stages
+
+also times each stage of the plan alone against the same Ruckig call (validation without the profiles, the
+profiles and their PiecewisePolynomial, the exact peaks, the knot states with the body's values, the time
+scaling report with the limit check), to show where the time goes.
 """
 
 from __future__ import annotations
@@ -67,8 +73,57 @@ def main():
         met &= ok
         verdict = ("bar met" if r <= 50 else "BAR MISSED") + ("" if same else f"; DURATIONS DIFFER: {ours_duration!r} vs {peer_duration!r}")
         print(f"{name:<84} {r:7.1f} {a * 1e3:8.3f}ms {b * 1e3:8.4f}ms {50:6.1f} {10:6.1f} {verdict}")
+    if "--stages" in sys.argv:
+        stages(cases)
     if not met:
         raise SystemExit(1)
+
+
+def stages(cases):
+    """Each stage of planner.solve alone, against the same Ruckig call (interleaved, as the totals)."""
+    print(f"\n{'stage (ours alone / Ruckig calculate)':<84} {'ratio':>7} {'ours':>10}")
+    for name, options, jerk in cases:
+        stage_lines(name, options, jerk)
+
+
+def stage_lines(name, options, jerk):
+    """The stage lines of one case."""
+    from planner import analysis
+    from planner.families import FAMILIES
+    from planner.plan import Plan, exact_states, parse_problem
+
+    limits = {"velocity": VELOCITY, "acceleration": ACCELERATION, **({"jerk": options["jerk"]} if "jerk" in options else {})}
+    body = {"method": options["method"], "positions": [START, GOAL], "limits": limits}
+    problem, calculate = parse_problem(body), peer(jerk)
+    trajectory, solver = FAMILIES[problem.method].solve(problem)
+    plan = Plan(problem, trajectory, solver, peak=getattr(trajectory, "known_peaks", None))
+    peak_table, knots = plan.peak_table, plan.knot_states
+    model = type(problem)
+    profiles = model.plan_profiles
+
+    def validation_only():
+        model.plan_profiles = lambda self: (trajectory, solver)  # the body's checks without the profiles
+        try:
+            return parse_problem(body)
+        finally:
+            model.plan_profiles = profiles
+
+    def scaling_and_check():
+        analysis.time_scaling(trajectory, peak_table, knots, problem.limit_arrays, applied=False, position=None)
+        return analysis.limits_check(peak_table, problem.limit_arrays, None)
+
+    parts = {
+        "validation (pydantic, without the profiles)": validation_only,
+        "profiles, synchronization, PiecewisePolynomial, binding phases, exact peaks": problem.plan_profiles,
+        "(generic exact peaks: roots of the next derivative, every piece; not run)": lambda: analysis.peaks(trajectory),
+        "knot states with the body's values written in": lambda: exact_states(problem, trajectory, trajectory.knot_states(3)),
+        "time scaling report and limit check": scaling_and_check,
+        "whole plan (planner.solve, limits_check)": lambda: planner.solve(body).limits_check,
+    }
+    print(f"{name.split(',')[0]} ({trajectory.segment_count} pieces)")
+    for label, call in parts.items():
+        r, a, _ = ratio(call, calculate)
+        print(f"  {label:<82} {r:7.1f} {a * 1e3:8.3f}ms")
 
 
 if __name__ == "__main__":

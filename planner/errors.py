@@ -34,6 +34,14 @@ class InfeasibleProblem(PlannerError):
     kind = "infeasible"
 
 
+class ShapeNotSupported(PlannerError):
+    """The motion may exist, but the closed-form profile shapes built here do not cover it (e.g. a double-S
+    profile of exactly a given duration that needs another shape). Not a proof of infeasibility: the message
+    says what to change (another duration, synchronization, boundary velocities)."""
+
+    kind = "shape_not_supported"
+
+
 class SolverFailure(PlannerError):
     """A numerical backend failed (singular system, non-finite result, solver status not optimal)."""
 

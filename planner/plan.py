@@ -65,6 +65,8 @@ class DurationRounding:
     notes: tuple[str, ...] = ()
 
 
+SMALL_DOF = 16
+"""Up to this many joints exact_states works on plain floats."""
 EXACT_TOLERANCE = 1e-8
 """A given value replaces the evaluated one only when they agree within this, relative to the problem's scale
 (planner.qp.CONDITION_TOLERANCE, which every solve already meets): never a value the motion does not have."""
@@ -91,10 +93,22 @@ def exact_states(problem, trajectory: PiecewisePolynomial, states: np.ndarray) -
     for (end, order), value in problem.boundary_derivatives().items():
         index = 0 if end == "start" else -1
         given.append((order, index, np.asarray(value, dtype=float), max(float(intervals[index]), floor) ** order))
-    scale = max(float(np.max(np.abs(value))) * weight for _, _, value, weight in given)
-    for order, index, value, weight in given:
-        close = np.abs(states[order, index] - value) * weight <= EXACT_TOLERANCE * scale
-        states[order, index] = np.where(close, value, states[order, index])
+    if states.shape[2] > SMALL_DOF or any(not isinstance(index, int) for _, index, _, _ in given):
+        scale = max(float(np.max(np.abs(value))) * weight for _, _, value, weight in given)
+        for order, index, value, weight in given:
+            close = np.abs(states[order, index] - value) * weight <= EXACT_TOLERANCE * scale
+            states[order, index] = np.where(close, value, states[order, index])
+            exact[order, index] |= close
+        return states, exact
+    # a few joints at the two ends: the same arithmetic on plain floats (numpy's per-call cost dominates there)
+    dof = states.shape[2]
+    rows = [(order, index, value.tolist() if value.shape == (dof,) else [float(value)] * dof, weight) for order, index, value, weight in given]
+    scale = max(max(abs(x) for x in value) * weight for _, _, value, weight in rows)
+    bound = EXACT_TOLERANCE * scale
+    for order, index, value, weight in rows:
+        current = states[order, index].tolist()
+        close = [abs(c - v) * weight <= bound for c, v in zip(current, value)]
+        states[order, index] = [v if near else c for c, v, near in zip(current, value, close)]
         exact[order, index] |= close
     return states, exact
 
@@ -279,11 +293,15 @@ class Plan:
         else:
             analysis.require_scalable(scaling.factor, True)
         applied = TimeScaling(scaling.factor, scaling.duration, scaling.binding, True, scaling.notes)
-        return self._stretched(scaling.factor, applied, None)  # no longer on whole periods: no rounding record
+        return self._stretched(scaling.factor, applied, None, rebind=True)  # no longer on whole periods: no rounding record
 
-    def _stretched(self, factor: float, time_scaling: TimeScaling | None, rounding: DurationRounding | None, end: float | None = None) -> Plan:
+    def _stretched(
+        self, factor: float, time_scaling: TimeScaling | None, rounding: DurationRounding | None, end: float | None = None, rebind: bool = False
+    ) -> Plan:
         """The Plan scaled uniformly by factor about its start (t' = t0 + factor (t - t0)), with these records;
-        end: the exact last break to set (a whole number of periods), else t0 + factor (tf - t0)."""
+        end: the exact last break to set (a whole number of periods), else t0 + factor (tf - t0). The solver's
+        instants (binding phases, arrival times) follow the motion; rebind (the scaling to the limits): the binding
+        phases are found again on the scaled motion, where its limits now bind."""
         trajectory = self.trajectory.scale_time(factor)
         if end is not None and end != trajectory.end_time:  # the whole number of periods as the sample grid computes it
             breaks = trajectory.breaks.copy()
@@ -298,7 +316,7 @@ class Plan:
         return Plan(
             self.problem,
             trajectory,
-            self.solver,
+            _stretched_solver(self.solver, factor, self.trajectory, trajectory, self.problem.limit_arrays if rebind else None),
             peak=peak,
             knots=knots,
             time_scaling=time_scaling,
@@ -341,6 +359,34 @@ class Plan:
         return f"Plan(method={self.method!r}, dof={self.dof}, duration={self.duration:.6g}, trajectory={self.trajectory!r})"
 
 
+STRETCHED_SOLVER_TIMES = ("binding_phases", "arrival_times")
+"""Solver info holding instants of the motion (the profile families'): stretched with it."""
+
+
+def _stretched_solver(solver: dict, factor: float, before: PiecewisePolynomial, after: PiecewisePolynomial, limits: dict | None) -> dict:
+    """The solver info with its instants in the stretched motion's time: t' = t0 + factor (t - t0), the end exactly the
+    new end; with limits ({quantity: (dof,)}), the binding phases found on the stretched motion instead (where they bind now)."""
+    if not any(key in solver for key in STRETCHED_SOLVER_TIMES) or (factor == 1.0 and limits is None):
+        return solver
+    start, end, new_end = before.start_time, before.end_time, after.end_time
+
+    def stretch(t: float) -> float:
+        return new_end if t == end else start + factor * (t - start)
+
+    solver = dict(solver)
+    if "binding_phases" in solver and limits is not None:
+        from .profiles.synchronization import trajectory_binding_phases  # the profile families' own rule
+
+        solver["binding_phases"] = trajectory_binding_phases(after, limits)
+    elif "binding_phases" in solver:
+        solver["binding_phases"] = [
+            {**phase, "start_time": stretch(phase["start_time"]), "end_time": stretch(phase["end_time"])} for phase in solver["binding_phases"]
+        ]
+    if "arrival_times" in solver:
+        solver["arrival_times"] = [stretch(float(t)) for t in solver["arrival_times"]]
+    return solver
+
+
 def solve(body, *, time_scaling: str | None = None) -> Plan:
     """Solve a plan body (a dict, validated here) or an already validated problem: the ``Plan``.
 
@@ -352,7 +398,9 @@ def solve(body, *, time_scaling: str | None = None) -> Plan:
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"), overflow_is_typed():
         trajectory, solver = FAMILIES[problem.method].solve(problem)
         check_derivatives(trajectory)  # before the peaks: root finding on infinities would fail untyped
-        result = Plan(problem, trajectory, solver)
+        # a builder that knows the exact peaks from its phases (planner.profiles.synchronization.phase_peaks) leaves them on
+        # the trajectory: the same values as the roots of the next derivative would give, without finding them
+        result = Plan(problem, trajectory, solver, peak=getattr(trajectory, "known_peaks", None))
         limits = problem.limit_arrays
         mode = problem.scaling_mode if time_scaling is None else time_scaling
         if mode != "none" and limits:

@@ -21,15 +21,15 @@ class DoubleSProblem(PointToPointProblem):
 
     method: Literal["double_s"]
     KIND: ClassVar[ProfileKind] = ProfileKind(
-        "double_s", ("velocity", "acceleration", "jerk"), profile.minimum_time_profile, profile.profile_with_duration
+        "double_s", ("velocity", "acceleration", "jerk"), profile.minimum_time_profile, profile.profile_with_duration, profile.stretched_profile
     )
     REQUIRED: ClassVar[tuple[str, ...]] = ("velocity", "acceleration", "jerk")
     REQUIRED_WITH_DURATION: ClassVar[tuple[str, ...]] = ("velocity", "acceleration", "jerk")
     WIDTH: ClassVar[int] = 4
 
-    def boundary_derivatives(self) -> dict[tuple[str, int], np.ndarray]:
+    def _boundary_derivatives(self) -> dict[tuple[str, int], np.ndarray]:
         """The boundary velocities, and the zero accelerations every double-S profile starts and ends with."""
-        given = super().boundary_derivatives()
+        given = super()._boundary_derivatives()
         given[("start", 2)] = given[("end", 2)] = np.zeros(self.dof)
         return given
 

@@ -16,7 +16,7 @@ import numpy as np
 from pydantic import Field, Strict, model_validator
 
 from ..caps import CAPS
-from ..errors import InfeasibleProblem, InvalidProblem
+from ..errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
 from ..profiles import trapezoidal as profile
 from ..profiles.synchronization import JointPhases, ProfileKind, assemble, binding_phases, synchronize
 from ..schema import JointValues, Number, PositiveNumber, Problem, broadcast, check_joint_count, rule_error
@@ -64,6 +64,21 @@ class PointToPointProblem(Problem):
         q = self.knot_positions
         return q[0], q[-1], broadcast("start_velocity", self.start_velocity, self.dof), broadcast("end_velocity", self.end_velocity, self.dof)
 
+    def boundary_derivatives(self) -> dict[tuple[str, int], np.ndarray]:
+        """The body's boundary velocities (and a family's fixed accelerations, ``_boundary_derivatives``), computed once per
+        problem (the analysis reads them on every plan)."""
+        private = self.__pydantic_private__
+        cached = private.get("_boundary_derivatives")
+        if cached is None:
+            cached = private["_boundary_derivatives"] = self._boundary_derivatives()
+        return dict(cached)
+
+    def _boundary_derivatives(self) -> dict[tuple[str, int], np.ndarray]:
+        """{("start", 1): start_velocity, ("end", 1): end_velocity}, (dof,) each: what Problem.boundary_derivatives reads
+        from these fields, without its search through the conventions of the other families."""
+        _, _, start_velocity, end_velocity = self.boundary()
+        return {("start", 1): start_velocity, ("end", 1): end_velocity}
+
     def profile_limits(self) -> list[np.ndarray]:
         """One (dof,) array per KIND.quantities (inf where not limited)."""
         limits = self.limit_arrays
@@ -94,7 +109,7 @@ class PointToPointProblem(Problem):
         started = time.perf_counter()
         try:
             trajectory, info = self.plan_profiles()
-        except (InvalidProblem, InfeasibleProblem) as error:
+        except (InvalidProblem, InfeasibleProblem, ShapeNotSupported) as error:
             where = ".".join(FIELD_NAMES.get(str(part), str(part)) for part in error.errors[0]["loc"]) or "body"
             raise rule_error(error.kind, f"{where}: {error.message}") from None
         private = self.__pydantic_private__

@@ -674,8 +674,42 @@ def critical_taus(nlp: DurationNLP, motion, previous: np.ndarray | None = None) 
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
+def hermite_motion(breaks: np.ndarray, states: np.ndarray):
+    """The odd-degree Hermite spline with knot derivatives states (p + 1, m + 1, dof) (positions, velocities, ...) at
+    breaks (m + 1,): a PiecewisePolynomial of degree 2p + 1, in the units of its arguments."""
+    from ..qp import hermite_matrix
+    from ..trajectory import PiecewisePolynomial
+
+    breaks, states = np.asarray(breaks, dtype=float), np.asarray(states, dtype=float)
+    p = states.shape[0] - 1
+    h = np.diff(breaks)
+    m, dof = h.size, states.shape[2]
+    y = np.empty((m, dof, 2 * p + 2))
+    for r in range(p + 1):
+        y[:, :, r] = states[r, :-1] * (h[:, None] ** r)
+        y[:, :, p + 1 + r] = states[r, 1:] * (h[:, None] ** r)
+    return PiecewisePolynomial(breaks, np.einsum("kl,mdl->mdk", hermite_matrix(p), y))
+
+
+def hermite_start_applies(conditions: FamilyConditions | None) -> bool:
+    """Whether a Hermite spline (hermite_motion) is a start of the free_knot_states NLP of these conditions: every
+    segment of degree 2p + 1."""
+    if conditions is None:
+        return False
+    layout = conditions.record.layout
+    return bool(layout.uniform and layout.width == 2 * hermite_order(layout) + 2)
+
+
 def optimize(
-    request, normalization, start, deadline: float, max_iterations: int, weight: float = 0.0, free_knot_states: bool = False, conditions=None
+    request,
+    normalization,
+    start,
+    deadline: float,
+    max_iterations: int,
+    weight: float = 0.0,
+    free_knot_states: bool = False,
+    conditions=None,
+    incumbent_s: float | None = None,
 ) -> Outcome:
     """Minimize the total duration of the request's family through its knots from a start (a PiecewisePolynomial on
     the request's clock, through the knots), in the normalized units of ``normalization``.
@@ -686,7 +720,9 @@ def optimize(
     it is solved again, and the answer stretched until it meets the limits is a candidate too (re-planned; with
     free_knot_states, scaled in time, where every given boundary derivative is zero). The shortest verified
     candidate shorter than the start is returned. deadline: time.perf_counter() instant; max_iterations: IPOPT
-    iterations per solve; conditions: the request's recorded conditions (record_conditions), recorded here if None."""
+    iterations per solve; conditions: the request's recorded conditions (record_conditions), recorded here if None;
+    incumbent_s: the verified duration [s] an answer must beat, None for the start's (then the start must be verified:
+    a start that is not, e.g. another method's timing, comes with the best verified duration so far)."""
     from ..analysis import position_check
     from ..limits import QUANTITY_ORDER, ratio_within
     from ..trajectory import PiecewisePolynomial
@@ -731,7 +767,7 @@ def optimize(
     cost_start = float(nlp.cost(h0, x)) if smoothness else 1.0
     relative_weight = weight / cost_start if smoothness and cost_start > 0 else 0.0
     taus = critical_taus(nlp, motion)
-    best_total = float(h0.sum())
+    best_total = float(h0.sum()) if incumbent_s is None else float(np.ldexp(incumbent_s, -normalization.time_exponent))
     h, warm = h0, None
     t0 = start.start_time
     degrees = None if nlp.layout.uniform else nlp.layout.degrees

@@ -7,10 +7,14 @@ budget, whichever is less: anytime, the best verified durations so far are retur
    re-plans the family on the current durations h (m,) through the planner's own family solver, computes each
    segment's exact factor f_i = max over joints and limited orders r of (peak_{i,r} / limit_r)^(1/r), and sets
    h_i <- h_i * f_i (clipped to [1/4, 4] per round); each round's K h with K = max_i f_i, re-planned and
-   checked exactly, is a candidate (re-planned, not scaled: given boundary velocities stay fixed);
+   checked exactly, is a candidate (re-planned, not scaled: given boundary velocities stay fixed). With a jerk
+   limit the same rounds also run from Ruckig per segment's durations, and the shorter result is the start;
 2. the NLP (planner.min_time.duration_nlp): the durations and the family's coefficients under the family's own
    linear conditions, the limits at collocation points, IPOPT from the start, and an exchange method on the
-   exact peaks of the family re-planned on its answer. Built once per structure and cached.
+   exact peaks of the family re-planned on its answer. Built once per structure and cached;
+3. with ``free_knot_states``: the free NLP (C1 cubic / C2 quintic Hermite) from the family's answer, the family's
+   NLP having FAMILY_SHARE of the wall time; when it does not finish, first from a peer's timing (Ruckig per
+   segment's with a jerk limit, TOPP-RA's without: ``peer_starts``), every answer verified, the shortest kept.
 
 The shortest verified candidate is kept, so the answer is never worse than the start (itself never worse than
 uniform scaling) and always meets the limits by its exact peaks. Where the NLP does not apply (one segment, a
@@ -101,6 +105,88 @@ def _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_mo
     return best_h, best, rounds
 
 
+FAMILY_SHARE = 0.3
+"""With free_knot_states: the share of the wall time the family's own NLP may take; when it does not finish, the free
+NLP starts from a peer's timing (Ruckig per segment's with a jerk limit, TOPP-RA's without) before the family's
+answer. Measured, 7 x 20 degree-5 jerk problem: the family's NLP from the uniform start finishes no solve in 15 s,
+and the free NLP from Ruckig's timing gives 20.26-20.60 s in 9-15 s (26.27 s without: the start); the 7 x 10
+family NLP finishes in 3.3-4.3 s (up to 9.6 s on a loaded machine), then the free one from its answer gives 10.0151 s
+where from Ruckig's timing it gives 10.02-10.23 s."""
+PEER_START_GRIDPOINTS = 200
+"""TOPP-RA's grid intervals for the free_knot_states start (a start need not be exact; 5x cheaper than 1000)."""
+
+
+def ruckig_durations(context: MethodContext) -> np.ndarray | None:
+    """(m,) [s] Ruckig per segment's segment durations through the planned knots (its targets: the knot states of
+    the plan or of the uniformly scaled plan), or None where Ruckig does not apply or fails. A start for the
+    per-segment scaling with a jerk limit, measured: 7 x 20 degree-5 jerk problem 26.27 s from them against 45.67 s
+    from the uniformly scaled breaks, 7 x 10 13.55 s against 15.74 s (40-80 ms)."""
+    from . import ruckig_method
+
+    normalization = context.normalization
+    if "velocity" not in normalization.limits or "acceleration" not in normalization.limits:
+        return None
+    try:
+        targets = ruckig_method.knot_targets("per_segment", context.trajectory, context.baseline, normalization)
+        if isinstance(targets, str):
+            return None
+        position, velocity, acceleration, knot_times, _ = targets
+        _, durations = ruckig_method.segment_profiles(np.stack([position, velocity, acceleration]), normalization.limits, knot_times)
+    except Exception:  # noqa: BLE001 (a start is optional: ruckig's failures leave it out)
+        return None
+    durations = np.ldexp(np.asarray(durations, dtype=float), normalization.time_exponent)
+    return durations if durations.size == context.trajectory.segment_count and np.all(durations > 0) else None
+
+
+def peer_starts(context: MethodContext, conditions, which: tuple | None = None) -> list[tuple[str, object]]:
+    """Other starts of the free_knot_states NLP, [(label, Hermite spline in the request's units)]: TOPP-RA's time
+    parametrization of the planned path (its knot arrival times and its velocities, and accelerations for degree 5,
+    at the knots) and Ruckig per segment's (its segment durations and its target knot states), where they apply.
+    Not verified (duration_nlp.optimize with incumbent_s verifies every answer from them). which: ("toppra",
+    "ruckig") or a part; None: Ruckig's with a jerk limit (TOPP-RA ignores it), TOPP-RA's without.
+
+    ``run`` takes them only when the family's own NLP did not finish: from a finished one, measured, the free NLP
+    finds the same optimum or a better one than from either (2x3 spline 2.11893 / 2.11894 / 2.11893 s; 7x20 spline
+    10.3214 / 10.3216 / 10.3213 s; 7x10 degree-5 jerk problem, uncapped, 10.0151 / 10.0337 / 10.0239 s from the
+    family's answer / TOPP-RA's / Ruckig's), and each costs a TOPP-RA or Ruckig run and a solve (7x20 spline:
+    0.63 s -> 1.94 s with both)."""
+    from . import duration_nlp, ruckig_method, toppra_method
+    from .normalization import Normalization
+
+    if not duration_nlp.hermite_start_applies(conditions):
+        return []
+    request, trajectory, normalization = context.request, context.trajectory, context.normalization
+    p = duration_nlp.hermite_order(conditions.record.layout)
+    limits = normalization.limits
+    if which is None:
+        which = ("ruckig",) if "jerk" in limits else ("toppra",)
+    starts = []
+    honoured = [q for q in toppra_method.HONOURED if q in limits]
+    if honoured and "toppra" in which:
+        try:
+            units = normalization if "jerk" not in limits else Normalization.of(trajectory, {q: request.limit_arrays[q] for q in honoured})
+            path = units.path(trajectory)
+            retiming = toppra_method.retime(request, trajectory, units, gridpoints=PEER_START_GRIDPOINTS)
+            times, states = toppra_method.knot_timing(retiming, path, p + 1)
+            if np.all(np.diff(times) > 0) and np.all(np.isfinite(states)):
+                starts.append(("TOPP-RA's timing", units.restore(duration_nlp.hermite_motion(times, states))))
+        except Exception:  # noqa: BLE001 (a start is optional: toppra's failures leave it out)
+            pass
+    if "velocity" in limits and "acceleration" in limits and "ruckig" in which:
+        try:
+            targets = ruckig_method.knot_targets("per_segment", trajectory, context.baseline, normalization)
+            if not isinstance(targets, str):
+                position, velocity, acceleration, knot_times, _ = targets
+                states = np.stack([position, velocity, acceleration])[: p + 1]
+                _, durations = ruckig_method.segment_profiles(np.stack([position, velocity, acceleration]), limits, knot_times)
+                times = np.concatenate([[0.0], np.cumsum(durations)])
+                if np.all(np.diff(times) > 0):
+                    starts.append(("Ruckig per segment's timing", normalization.restore(duration_nlp.hermite_motion(times, states))))
+        except Exception:  # noqa: BLE001 (ruckig's failures leave this start out)
+            pass
+    return starts
+
+
 def binding_limits(trajectory, normalization) -> list[dict]:
     """Where the limits bind: per segment, joint and quantity whose exact peak is at BINDING_RATIO of its limit or
     above, {segment, joint, quantity, time [s], ratio}, the highest ratios first (at most MAX_BINDING_REPORTED)."""
@@ -173,46 +259,79 @@ def run(context: MethodContext) -> MethodResult:
     rounds_at_most = options.max_iterations if why_not is not None else min(START_ROUNDS, options.max_iterations)
     best_h, best, rounds = _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_most, deadline)
     notes = []
+    peer_durations = ruckig_durations(context) if "jerk" in normalization.limits and trajectory.segment_count > 1 else None
+    if peer_durations is not None and time.perf_counter() < deadline:
+        ruckig_h, ruckig_best, more = _per_segment_scaling(
+            request, start, replan(request, start, peer_durations), factors, feasible, rounds_at_most, deadline
+        )
+        rounds += more
+        if ruckig_best is not None and (best_h is None or ruckig_h.sum() < best_h.sum() * (1 - 1e-12)):
+            best_h, best = ruckig_h, ruckig_best
+            notes.append("the start: per-segment scaling from Ruckig per segment's durations (shorter than from the uniformly scaled breaks)")
     free_answer = False
     start_duration = None if best is None else best.duration
+    family_best = best  # the family's own shortest verified answer (the free NLP's verified start)
     solver, solver_status, iterations = "per_segment_scaling", None, rounds
+    free_requested = options.free_knot_states and request.method in FREE_KNOT_FAMILIES
+    free = {"tried": [], "reason": None, "found": False, "iterations": 0, "status": None}
+
+    def free_from(label: str, start_motion, until: float, verified: bool) -> None:
+        """The free_knot_states NLP from one start until a perf_counter() instant; its answer kept when shorter."""
+        nonlocal best_h, best, free_answer, solver
+        if free["reason"] is not None or time.perf_counter() >= until:
+            free["tried"].append(f"{label}: not run (wall-time cap)")
+            return
+        incumbent = None if verified else (best.duration if best is not None else scaled.duration)
+        answer = duration_nlp.optimize(
+            request, normalization, start_motion, until, options.max_iterations, options.weight_smoothness, True, conditions, incumbent
+        )
+        if answer.reason is not None:
+            free["reason"] = answer.reason
+            return
+        solver = "ipopt"
+        free["iterations"] += answer.iterations
+        free["status"] = answer.status
+        if answer.stopped:
+            notes.append(f"free_knot_states from {label}: IPOPT stopped at the wall-time cap or max_iterations ({answer.solves} solves)")
+        found = answer.durations is not None and (best_h is None or answer.durations.sum() < best_h.sum() * (1 - 1e-12))
+        if found:
+            best_h, best, free_answer, free["found"] = answer.durations, answer.trajectory, True, True
+        free["tried"].append(f"{label} ({start_motion.duration:.6g} s): " + (f"{answer.durations.sum():.9g} s" if found else "nothing shorter"))
+
     if why_not is None and time.perf_counter() < deadline:
+        family_deadline = min(deadline, started + FAMILY_SHARE * wall_time) if free_requested else deadline
         outcome = duration_nlp.optimize(
-            request, normalization, scaled, deadline, options.max_iterations, options.weight_smoothness, False, conditions
+            request, normalization, scaled, family_deadline, options.max_iterations, options.weight_smoothness, False, conditions
         )
         if outcome.reason is not None:
             notes.append(f"the NLP was not run: {outcome.reason}; this is the per-segment scaling start")
         else:
             solver, solver_status, iterations = "ipopt", outcome.status, outcome.iterations
         if outcome.durations is not None and (best_h is None or outcome.durations.sum() < best_h.sum() * (1 - 1e-12)):
-            best_h, best = outcome.durations, outcome.trajectory
+            best_h, best, free_answer = outcome.durations, outcome.trajectory, False
+        if outcome.durations is not None and (family_best is None or outcome.durations.sum() < family_best.duration * (1 - 1e-12)):
+            family_best = outcome.trajectory
         if outcome.stopped:
-            notes.append(f"IPOPT stopped at the wall-time cap or max_iterations ({outcome.solves} solves, {outcome.iterations} iterations)")
-        if options.free_knot_states and request.method in FREE_KNOT_FAMILIES and time.perf_counter() < deadline:
-            free = duration_nlp.optimize(
-                request,
-                normalization,
-                best if best is not None else scaled,
-                deadline,
-                options.max_iterations,
-                options.weight_smoothness,
-                True,
-                conditions,
-            )
-            if free.reason is not None:
-                notes.append(f"free_knot_states: the NLP was not run: {free.reason}")
-            else:
-                iterations += free.iterations
-                solver_status = free.status
-                if free.stopped:
-                    notes.append(f"free_knot_states: IPOPT stopped at the wall-time cap or max_iterations ({free.solves} solves)")
-            if free.durations is not None and (best_h is None or free.durations.sum() < best_h.sum() * (1 - 1e-12)):
-                best_h, best, free_answer = free.durations, free.trajectory, True
-            elif free.reason is None:
-                notes.append("free_knot_states: the free knot states found nothing shorter than the family's own; this is the family's answer")
+            share = f" (its share {FAMILY_SHARE:g} of it with free_knot_states)" if family_deadline < deadline else ""
+            notes.append(f"IPOPT stopped at the wall-time cap{share} or max_iterations ({outcome.solves} solves, {outcome.iterations} iterations)")
+        if free_requested and time.perf_counter() < deadline:
+            if outcome.stopped or outcome.reason is not None:  # the family's NLP did not finish: a peer's timing first
+                for label, start_motion in peer_starts(context, conditions):
+                    free_from(label, start_motion, deadline, verified=False)
+            free_from("the family's answer", family_best if family_best is not None else scaled, deadline, verified=True)
     elif why_not is None:
         notes.append("no time was left for the NLP after the per-segment scaling start")
-    elif best is not None and best_h.size > 1 and time.perf_counter() < deadline:
+    if free_requested and why_not is None:
+        iterations += free["iterations"]
+        solver_status = free["status"] or solver_status
+        if free["reason"] is not None:
+            notes.append(f"free_knot_states: the NLP was not run: {free['reason']}")
+        else:
+            if len(free["tried"]) > 1:
+                notes.append("free_knot_states: NLP starts (every answer verified, the shortest kept): " + "; ".join(free["tried"]))
+            if not free["found"]:
+                notes.append("free_knot_states: the free knot states found nothing shorter than the family's own; this is the family's answer")
+    if why_not is not None and best is not None and best_h.size > 1 and time.perf_counter() < deadline:
         polished = _polish(request, start, factors, feasible, best_h, deadline, options.max_iterations * POLISH_EVALUATIONS_PER_ROUND)
         solver = "nelder_mead"
         if polished is not None and polished[0].sum() < best_h.sum() * (1 - 1e-12):

@@ -9,7 +9,12 @@
   acceleration-limited (second-order) profiles, where target accelerations cannot be imposed
   (the profile reaches each target with the acceleration it has).
 - Units: ruckig sees the problem in the normalized units of ``normalization`` (its tolerances are absolute:
-  1e-8 on the reached position, 1e-12 on the limits), and its durations are multiplied back.
+  1e-8 on the reached position, 1e-12 on the limits), and its durations are multiplied back; each segment in
+  its own power-of-two unit of time besides, about its planned duration (``_segment_profile``). Measured: the
+  7-joint 20-knot degree-5 Panda problem's segment 2, 0.011 of the motion's unit, failed in ruckig 0.19.4
+  ("error in step 2 in dof: 5", time synchronization) in the motion's unit and in 2^2 of it, and is found
+  in 2^-2 .. 2^-8 of it; where no unit gives a profile the failure names the segment and says whether its
+  target state is reachable under the jerk limit (``_jerk_unreachable``) or ruckig's calculation failed.
 - Verification, exact: ruckig's profiles are piecewise cubics (constant jerk per phase: up to 2 brake phases,
   7 profile phases, then constant acceleration until the synchronized duration, as ``at_time`` evaluates
   them). They are rebuilt here from ``Trajectory.profiles`` (phase durations, jerks and phase start states)
@@ -93,6 +98,110 @@ def _calculate(ruckig, start: tuple, target: tuple, max_velocity, max_accelerati
     return trajectory, duration
 
 
+SEGMENT_EXPONENT_TRIES = (0, -1, 1, -2, 2, -3, 3)
+"""Offsets from a segment's own time exponent tried in turn when ruckig finds no profile there (its tolerances are
+absolute: a profile it misses in one power-of-two unit of time it often finds in a neighbouring one)."""
+RUCKIG_ERRORS = (RuntimeError, ValueError)
+
+
+def _segment_profile(ruckig, segment: int, start: tuple, target: tuple, limits: tuple, dof: int, planned_s: float):
+    """(per joint (phases, 5) rows [start, p, v, a, j], duration) of one segment's profile, in normalized units.
+
+    Ruckig sees the segment in its own unit of time, 2^k with k the exponent of the planned segment duration
+    planned_s (normalized), so that the segment lasts O(1) there whatever its share of the whole motion: v 2^k,
+    a 4^k, j 8^k (exact, powers of two), and its rows and duration are scaled back exactly. Where ruckig finds no
+    profile, the neighbouring units (SEGMENT_EXPONENT_TRIES) are tried; SolverFailure names the segment when none
+    gives one."""
+    max_velocity, max_acceleration, max_jerk = limits
+    base = int(np.frexp(planned_s)[1]) if np.isfinite(planned_s) and planned_s > 0 else 0
+    errors = []
+    for offset in SEGMENT_EXPONENT_TRIES:
+        k = base + offset
+        scaled_start = (start[0], np.ldexp(start[1], k), np.ldexp(start[2], 2 * k))
+        scaled_target = (target[0], np.ldexp(target[1], k), np.ldexp(target[2], 2 * k))
+        try:
+            profile, duration = _calculate(
+                ruckig, scaled_start, scaled_target, np.ldexp(max_velocity, k), np.ldexp(max_acceleration, 2 * k), np.ldexp(max_jerk, 3 * k), dof
+            )
+        except (*RUCKIG_ERRORS, ruckig.RuckigError) as error:
+            errors.append((k, str(error).strip().split("\n")[0].strip() or type(error).__name__))
+            continue
+        exponents = np.array([k, 0, -k, -2 * k, -3 * k])  # [start time, p, v, a, j] back to the normalized units
+        return [np.ldexp(r, exponents) for r in _phases(profile, duration)], float(np.ldexp(duration, k))
+    unreachable = _jerk_unreachable(target, max_velocity, max_jerk)
+    why = (
+        f"its target state cannot be reached under the jerk limit: {unreachable}"
+        if unreachable
+        else "its start and target states are within the limits and reachable under the jerk limit, so this is ruckig's own calculation failing"
+    )
+    raise SolverFailure(
+        f"ruckig finds no profile for segment {segment} (knot {segment} to {segment + 1}) in any of {len(errors)} units of time "
+        f"2^{base + min(SEGMENT_EXPONENT_TRIES)}..2^{base + max(SEGMENT_EXPONENT_TRIES)} (normalized): {errors[0][1]}; {why}"
+    )
+
+
+def _jerk_unreachable(target: tuple, max_velocity: np.ndarray, max_jerk: np.ndarray) -> str | None:
+    """Why a target state (position, velocity, acceleration) (dof,) cannot be arrived at under the limits, or None:
+    arriving with acceleration a took at least |a| / j_max of it, so the velocity just before was at most
+    v - a |a| / (2 j_max) (normalized units); outside the velocity limit, no jerk-limited profile arrives there."""
+    velocity, acceleration = np.asarray(target[1], dtype=float), np.asarray(target[2], dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        before = velocity - acceleration * np.abs(acceleration) / (2 * max_jerk)
+    bad = np.flatnonzero(np.abs(np.where(np.isfinite(before), before, velocity)) > max_velocity)
+    if not bad.size:
+        return None
+    j = int(bad[0])
+    return (
+        f"joint {j} arrives with velocity {velocity[j]:.9g} and acceleration {acceleration[j]:.9g}, so it moved at "
+        f"{before[j]:.9g} just before, beyond the velocity limit {max_velocity[j]:.9g} (normalized units)"
+    )
+
+
+def knot_targets(chosen: str, trajectory, scaled, normalization):
+    """(positions, velocities, accelerations (N, dof) at every planned knot, their times (N,), note or None) in
+    normalized units: the plan's knot states, or the uniformly scaled plan's where the plan's exceed the velocity or
+    acceleration limit, kept just inside the limits; or why there are none (a str)."""
+    limits = normalization.limits
+    max_velocity, max_acceleration = limits["velocity"], limits["acceleration"]
+    source, note = normalization.motion(trajectory), None
+    position, velocity, acceleration = (source.knot_values(r) for r in (0, 1, 2))
+    if chosen == "per_segment" and (_exceeds(velocity, max_velocity) or _exceeds(acceleration, max_acceleration)):
+        if scaled is None:
+            return "planned knot states exceed the limits and no uniformly scaled plan is available"
+        source = normalization.motion(scaled)
+        position, velocity, acceleration = (source.knot_values(r) for r in (0, 1, 2))
+        note = "planned knot velocities/accelerations exceed the limits: the uniformly scaled plan's knot states are the targets"
+    # a scaled knot state sits exactly on a limit; ruckig rejects one ulp above: keep targets just inside
+    velocity = np.clip(velocity, -max_velocity * (1 - 1e-12), max_velocity * (1 - 1e-12))
+    acceleration = np.clip(acceleration, -max_acceleration * (1 - 1e-12), max_acceleration * (1 - 1e-12))
+    return position, velocity, acceleration, source.breaks, note
+
+
+def segment_profiles(targets: np.ndarray, limits: dict, planned_times: np.ndarray) -> tuple[list, list]:
+    """Ruckig from each target state to the next: targets (3, K, dof) positions, velocities, accelerations;
+    limits {quantity: (dof,)} (velocity and acceleration, jerk or unlimited); planned_times (K,) the planned
+    instants of the targets (each segment's unit of time). All normalized. Returns (per segment the rows of
+    _segment_profile, durations (K - 1,))."""
+    import ruckig
+
+    dof = targets.shape[2]
+    bounds = (limits["velocity"], limits["acceleration"], limits.get("jerk", np.full(dof, np.inf)))
+    pieces, durations = [], []
+    for segment in range(targets.shape[1] - 1):
+        rows, duration = _segment_profile(
+            ruckig,
+            segment,
+            tuple(targets[:, segment]),
+            tuple(targets[:, segment + 1]),
+            bounds,
+            dof,
+            planned_times[segment + 1] - planned_times[segment],
+        )
+        pieces.append(rows)
+        durations.append(duration)
+    return pieces, durations
+
+
 def _exceeds(values: np.ndarray, limit: np.ndarray) -> bool:
     return not bool(np.all(within(values, limit)))
 
@@ -105,35 +214,17 @@ def run(context: MethodContext) -> MethodResult:
     chosen = mode(request)
     if "velocity" not in limits or "acceleration" not in limits:
         return MethodResult({"status": "not_applicable", "mode": chosen, "message": "ruckig needs both velocity and acceleration limits"})
-    import ruckig
-
-    dof = trajectory.dof
-    max_velocity, max_acceleration = limits["velocity"], limits["acceleration"]
     jerk_limited = "jerk" in limits
-    max_jerk = limits["jerk"] if jerk_limited else np.full(dof, np.inf)
     notes = [] if jerk_limited else ["no jerk limit: unlimited (max_jerk = inf), acceleration-limited profiles; target accelerations are not imposed"]
-    source = normalization.motion(trajectory)
-    position, velocity, acceleration = (source.knot_values(r) for r in (0, 1, 2))
-    if chosen == "per_segment" and (_exceeds(velocity, max_velocity) or _exceeds(acceleration, max_acceleration)):
-        if scaled is None:
-            return MethodResult(
-                {"status": "failed", "mode": chosen, "message": "planned knot states exceed the limits and no uniformly scaled plan is available"}
-            )
-        source = normalization.motion(scaled)
-        position, velocity, acceleration = (source.knot_values(r) for r in (0, 1, 2))
-        notes.append("planned knot velocities/accelerations exceed the limits: the uniformly scaled plan's knot states are the targets")
-    # a scaled knot state sits exactly on a limit; ruckig rejects one ulp above: keep targets just inside
-    velocity = np.clip(velocity, -max_velocity * (1 - 1e-12), max_velocity * (1 - 1e-12))
-    acceleration = np.clip(acceleration, -max_acceleration * (1 - 1e-12), max_acceleration * (1 - 1e-12))
+    targets = knot_targets(chosen, trajectory, scaled, normalization)
+    if isinstance(targets, str):
+        return MethodResult({"status": "failed", "mode": chosen, "message": targets})
+    position, velocity, acceleration, knot_times, note = targets
+    if note:
+        notes.append(note)
     states = [0, len(position) - 1] if chosen == "state_to_state" else list(range(len(position)))
     targets = np.stack([position[states], velocity[states], acceleration[states]])  # (3, K, dof)
-    pieces, durations = [], []
-    for a, b in zip(states[:-1], states[1:]):
-        start = (position[a], velocity[a], acceleration[a])
-        target = (position[b], velocity[b], acceleration[b])
-        profile, duration = _calculate(ruckig, start, target, max_velocity, max_acceleration, max_jerk, dof)
-        pieces.append(_phases(profile, duration))
-        durations.append(duration)
+    pieces, durations = segment_profiles(targets, limits, knot_times[states])
     motion, ends = _piecewise_cubic(pieces, durations)
     entry = {"mode": chosen, "raw_duration": normalization.duration(motion.duration)}
     reason = _reach_error(motion, ends, targets, jerk_limited)

@@ -105,8 +105,9 @@ class Retiming:
     notes: list
 
 
-def retime(request, trajectory: PiecewisePolynomial, normalization: Normalization) -> Retiming:
-    """TOPP-RA on the planned path in normalized units; raises SolverFailure when toppra finds no parameterization."""
+def retime(request, trajectory: PiecewisePolynomial, normalization: Normalization, gridpoints: int | None = None) -> Retiming:
+    """TOPP-RA on the planned path in normalized units; raises SolverFailure when toppra finds no parameterization.
+    gridpoints: intervals of the grid, None for the request's."""
     import toppra.algorithm as algorithm
     import toppra.constraint as constraint
 
@@ -120,13 +121,14 @@ def retime(request, trajectory: PiecewisePolynomial, normalization: Normalizatio
         a = limits["acceleration"]
         constraints.append(constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1)))
     path_trajectory = normalization.path(trajectory)
-    grid = np.linspace(path_trajectory.start_time, path_trajectory.end_time, request.toppra.gridpoints + 1)
+    intervals = request.toppra.gridpoints if gridpoints is None else gridpoints
+    grid = np.linspace(path_trajectory.start_time, path_trajectory.end_time, intervals + 1)
     grid[-1] = path_trajectory.end_time
     path = PlannedPath(path_trajectory)
     notes = []
     instance = algorithm.TOPPRA(constraints, path, gridpoints=grid, solver_wrapper="seidel", parametrizer="ParametrizeConstAccel")
     output = instance.compute_trajectory(0.0, 0.0)
-    if output is None and request.toppra.gridpoints > END_GUARD_INTERVALS:
+    if output is None and intervals > END_GUARD_INTERVALS:
         # rest-to-rest ends: q_s ~ s^2 makes the first/last stage rows all ~0 and seidel declares the
         # instance uncontrollable on fine grids; widen the two end intervals to duration / END_GUARD_INTERVALS
         guard = path_trajectory.duration / END_GUARD_INTERVALS
@@ -141,6 +143,33 @@ def retime(request, trajectory: PiecewisePolynomial, normalization: Normalizatio
     data = instance.problem_data
     gridpoints, velocities = np.asarray(data.gridpoints, dtype=float), np.asarray(data.sd_vec, dtype=float)
     return Retiming(constant_acceleration_motion(path_trajectory, gridpoints, velocities), output, gridpoints, velocities, notes)
+
+
+def knot_timing(retiming: Retiming, path: PiecewisePolynomial, orders: int) -> tuple[np.ndarray, np.ndarray]:
+    """When and how the retimed motion passes the path's knots: (times (m+1,) from 0, states (orders, m+1, dof)
+    positions, velocities, ... there), in the normalized units of the retiming (path: the planned path in toppra's
+    path parameter, normalization.path). Times from toppra's own constant path acceleration between grid points;
+    positions are the path's knots; a derivative that jumps at a grid point (the acceleration) is the mean of both sides."""
+    s, sd = retiming.gridpoints, retiming.path_velocities
+    ds = np.diff(s)
+    u = 0.5 * (sd[1:] ** 2 - sd[:-1] ** 2) / ds
+    grid_times = np.concatenate([[0.0], np.cumsum(2.0 * ds / (sd[:-1] + sd[1:]))])
+    knots = np.clip(path.breaks, s[0], s[-1])
+    i = np.clip(s.searchsorted(knots, side="right") - 1, 0, ds.size - 1)
+    d = knots - s[i]
+    speed = np.sqrt(np.maximum(sd[i] ** 2 + 2.0 * u[i] * d, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        times = grid_times[i] + np.where(d > 0, 2.0 * d / (sd[i] + speed), 0.0)
+    motion = retiming.motion
+    times = np.clip(times, motion.start_time, motion.end_time)
+    times[0], times[-1] = motion.start_time, motion.end_time
+    states = np.empty((orders, times.size, path.dof))
+    states[0] = path.knot_values(0)
+    for r in range(1, orders):
+        left = motion(np.clip(times - 1e-12 * motion.duration, motion.start_time, motion.end_time), r)
+        right = motion(np.clip(times + 1e-12 * motion.duration, motion.start_time, motion.end_time), r)
+        states[r] = 0.5 * (left + right)
+    return times, states
 
 
 def run(context: MethodContext) -> MethodResult:

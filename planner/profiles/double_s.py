@@ -22,10 +22,16 @@ is strictly increasing in vp. The minimal duration cruises at the highest vp it 
 (h - D(V))/V when D(V) <= h, otherwise no cruise and vp the root of D(vp) = h. Rest to rest the root is closed
 form: vp = (h sqrt(J)/2)^(2/3) when vp < A^2/J, vp = 2 A h / (A^2/J + sqrt((A^2/J)^2 + 4 A h)) otherwise. With
 boundary velocities it is closed form (a quadratic) when both changes reach A, and a bracketed root
-(scipy.optimize.brentq to machine precision) on the monotone D otherwise. The profile exists only if
-D(lo) <= h. A boundary velocity pointing away from the goal is covered (the profile reverses once); moves
-with D(lo) > h, where the fastest change from v0 to v1 alone would carry the joint past the goal, need another
-profile type (a second reversal or an asymmetric velocity change, as Ruckig builds) and raise InfeasibleProblem.
+(scipy.optimize.brentq to machine precision) on the monotone D otherwise. A boundary velocity pointing away
+from the goal is covered (the profile reverses once). When D(lo) > h the fastest change from v0 to v1 alone
+would carry the joint past the goal: the motion overshoots and returns, its velocity falling below min(u0, u1)
+(past zero when need be) to the largest vp with D(vp) = h, then back (_overshoot_peak); the changes' time grows
+as vp falls, so that is the minimum.
+
+Exactly a given duration (time synchronization): a change to a cruise velocity vc, a cruise, a change to v1, vc
+in [-V, V] forward or backward (profile_with_duration). Durations no such profile takes raise
+planner.errors.ShapeNotSupported (another shape, e.g. lower accelerations, may take them), never InfeasibleProblem;
+only a duration below the minimum is infeasible.
 Units: the joint's (positions in units, times in s).
 """
 
@@ -38,7 +44,7 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import brentq
 
-from ..errors import InfeasibleProblem, InvalidProblem
+from ..errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
 
 ZERO_PHASE = 1e-12
 """A phase that is rounding noise becomes 0: a velocity change below ZERO_PHASE of the velocities it joins, a
@@ -68,20 +74,41 @@ class Phases:
 
     def breaks(self) -> np.ndarray:
         """(8,) phase boundaries from 0 [s]."""
-        return np.concatenate([[0.0], np.cumsum(self.durations)])
+        return np.array(self._break_list)
+
+    @cached_property
+    def _break_list(self) -> list[float]:
+        breaks = [0.0]
+        for tau in np.asarray(self.durations, dtype=float).tolist():
+            breaks.append(breaks[-1] + tau)
+        return breaks
 
     def duration(self) -> float:
         """Total duration [s]."""
+        return self._duration
+
+    @cached_property
+    def _duration(self) -> float:
         return float(np.sum(self.durations))
 
     @cached_property
-    def _states(self) -> np.ndarray:
+    def _state_list(self) -> list[tuple[float, float, float]]:
+        """(8,) (position, velocity, acceleration) at each break, plain floats."""
         states = [(float(self.start_position), float(self.start_velocity), float(self.start_acceleration))]
         q, v, a = states[0]
         for tau, jerk in zip(np.asarray(self.durations, dtype=float).tolist(), np.asarray(self.jerks, dtype=float).tolist(), strict=True):
             q, v, a = q + tau * (v + tau * (a / 2.0 + tau * jerk / 6.0)), v + tau * (a + tau * jerk / 2.0), a + tau * jerk
             states.append((q, v, a))
-        return np.array(states)
+        return states
+
+    @cached_property
+    def _states(self) -> np.ndarray:
+        return np.array(self._state_list)
+
+    def rows(self) -> tuple[list[float], list[list[float]]]:
+        """Plain-float (breaks (8,) from 0 [s], coefficients (7, 4) as in ``coefficients``): the synchronization's fast path."""
+        jerks = np.asarray(self.jerks, dtype=float).tolist()
+        return self._break_list, [[q, v, a / 2.0, j / 6.0] for (q, v, a), j in zip(self._state_list, jerks)]
 
     def break_states(self) -> np.ndarray:
         """(8, 3) position, velocity, acceleration at each break, integrated exactly phase by phase."""
@@ -185,6 +212,37 @@ def _peak_velocity(height: float, u0: float, u1: float, velocity_limit: float, a
     return brentq(lambda vp: _through_distance(vp, u0, u1, A, J) - height, left, right, xtol=1e-300 + 1e-17 * scale, rtol=8.9e-16, maxiter=400)
 
 
+OVERSHOOT_GRID = 64
+"""Points of the scan for the largest root of D(vp) = h below min(u0, u1) (D is not monotone there)."""
+
+
+def _overshoot_peak(height: float, u0: float, u1: float, V: float, A: float, J: float) -> tuple[float, float]:
+    """Overshoot and return, when the direct change covers more than height: (peak, cruise [s]).
+
+    The velocity passes below m = min(u0, u1) to vp, then comes back: the changes take T(u0 - vp) + T(u1 - vp),
+    increasing as vp falls, so the minimal duration is at the largest vp in [-V, m) with D(vp) = height
+    (D(m) = the direct change's distance > height). D is not monotone just below m (time spent at positive
+    velocity), so the largest root is bracketed on a scan from m down to -V (denser near m), then
+    scipy.optimize.brentq to machine precision. When D(-V) > height still, the joint cruises at -V for
+    (D(-V) - height)/V. Oriented velocities (module docstring)."""
+    top = min(u0, u1)
+    span = top + V
+
+    def excess(vp: float) -> float:
+        return _through_distance(vp, u0, u1, A, J) - height
+
+    previous = top
+    for k in range(1, OVERSHOOT_GRID + 1):
+        vp = -V if k == OVERSHOOT_GRID else top - span * (k / OVERSHOOT_GRID) ** 2
+        if excess(vp) <= 0.0:
+            if excess(vp) == 0.0:
+                return vp, 0.0
+            scale = max(abs(previous), abs(vp), 1e-300)
+            return brentq(excess, vp, previous, xtol=1e-17 * scale, rtol=8.9e-16, maxiter=400), 0.0
+        previous = vp
+    return -V, excess(-V) / V
+
+
 def _build(sign: float, u0: float, peak: float, u1: float, cruise: float, height: float, start_position: float, start_velocity: float,
            A: float, J: float) -> Phases:  # fmt: skip
     """Phases of the change u0 -> peak, cruise at peak, change peak -> u1 (oriented velocities; sign maps back)."""
@@ -197,7 +255,8 @@ def _build(sign: float, u0: float, peak: float, u1: float, cruise: float, height
     cruise = cruise if cruise * abs(peak) > ZERO_PHASE * abs(height) else 0.0
     (first_jerk, first_constant), (second_jerk, second_constant) = phases
     durations = np.array([first_jerk, first_constant, first_jerk, cruise, second_jerk, second_constant, second_jerk])
-    jerks = sign * J * np.array([rise, 0.0, -rise, 0.0, fall, 0.0, -fall])
+    jerk = sign * J
+    jerks = np.array([jerk * rise, 0.0, -(jerk * rise), 0.0, jerk * fall, 0.0, -(jerk * fall)])
     return Phases(durations=durations, jerks=jerks, start_position=float(start_position), start_velocity=float(start_velocity))
 
 
@@ -221,10 +280,9 @@ def minimum_time_profile(start_position, goal_position, start_velocity, goal_vel
     """The exact minimal-duration double-S profile from (start_position, start_velocity, 0) to (goal_position, goal_velocity, 0).
 
     Limits: |v| <= velocity_limit [units/s], |a| <= acceleration_limit [units/s^2], |j| <= jerk_limit [units/s^3].
-    Rest to rest with goal == start the profile has zero duration. Raises InfeasibleProblem when a boundary
-    velocity exceeds velocity_limit, or when the fastest velocity change alone would carry the joint past the goal
-    (such moves need an overshoot-and-return or an asymmetric change, not built here); InvalidProblem for
-    non-positive or non-finite limits and positions."""
+    Rest to rest with goal == start the profile has zero duration; when the fastest velocity change alone would carry
+    the joint past the goal it overshoots and returns. Raises InfeasibleProblem when a boundary velocity exceeds
+    velocity_limit; InvalidProblem for non-positive or non-finite limits and positions."""
     sign, height, u0, u1, v0, v1 = _orient(
         start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit
     )
@@ -234,13 +292,9 @@ def minimum_time_profile(start_position, goal_position, start_velocity, goal_vel
     low = max(u0, u1, 0.0)
     needed = _through_distance(low, u0, u1, A, J)
     if needed > height + ROUNDING * max(abs(height), abs(needed), 1e-300):
-        raise InfeasibleProblem(
-            f"goal_velocity: the fastest change of velocity from {v0:.6g} to {v1:.6g} within acceleration_limit {A:.6g} and jerk_limit "
-            f"{J:.6g} covers {sign * needed:.6g}, past the displacement {sign * height:.6g}; a double-S profile (symmetric velocity "
-            "changes) cannot end at the goal with that velocity: lower the boundary velocities, raise acceleration_limit or jerk_limit, "
-            "or move farther",
-            loc=("goal_velocity",),
-        )
+        # the direct change passes the goal: overshoot and return (peak below min(u0, u1), a cruise at -V if need be)
+        peak, cruise = _overshoot_peak(height, u0, u1, V, A, J)
+        return _build(sign, u0, peak, u1, cruise, height, start_position, v0, A, J)
     at_limit = _through_distance(V, u0, u1, A, J)
     if at_limit <= height:
         peak, cruise = V, (height - at_limit) / V
@@ -316,23 +370,36 @@ def _rest_to_rest_cruise_velocity(height: float, A: float, J: float, duration: f
     a2, a0 = -duration * math.sqrt(J) / 2.0, height * math.sqrt(J) / 2.0  # x^3 + a2 x^2 + a0 = 0, a2 < 0 < a0
     # the smaller positive root is the fixed point of x = sqrt(a0 / (-a2 - x)), a contraction there (factor x^3 / (2 a0) <= 1/2
     # since D(peak) <= height), free of the cancellation of the trigonometric form; then Newton steps
-    x = math.sqrt(a0 / -a2)
-    for _ in range(200):
-        following = math.sqrt(a0 / (-a2 - x))
-        if abs(following - x) <= 1e-16 * following:
+    start = math.sqrt(a0 / -a2)
+    for tolerance in (1e-4, 1e-16):  # to 1e-4 (the error at least halves each step), then Newton, quadratic from there
+        x = start
+        for _ in range(200):
+            following = math.sqrt(a0 / (-a2 - x))
+            if abs(following - x) <= tolerance * following:
+                x = following
+                break
             x = following
-            break
-        x = following
-    for _ in range(2):
-        slope = 3.0 * x * x + 2.0 * a2 * x
-        if slope == 0.0:
-            break
-        x -= (x**3 + a2 * x * x + a0) / slope
+        newton = x
+        for _ in range(6):
+            slope = 3.0 * newton * newton + 2.0 * a2 * newton
+            if slope == 0.0:
+                break
+            step = (newton**3 + a2 * newton * newton + a0) / slope
+            newton -= step
+            if abs(step) <= 1e-16 * newton:
+                break
+        if 0.0 < newton <= -2.0 * a2 / 3.0 and abs(newton - x) <= 2e-4 * x:  # still the smaller root (left of f's minimum)
+            return newton * newton
     return x * x
 
 
+def stretched_profile(fastest: Phases, *arguments) -> Phases:
+    """profile_with_duration(*arguments) given the move's minimum-time profile `fastest` (not built again)."""
+    return profile_with_duration(*arguments, fastest=fastest)
+
+
 def profile_with_duration(
-    start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit, duration
+    start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit, duration, fastest=None
 ) -> Phases:
     """A double-S profile that takes exactly `duration` [s] (>= the minimum) within the limits, for time synchronization.
 
@@ -341,9 +408,9 @@ def profile_with_duration(
     vc grows (0 < vc <= the minimum-time peak), so vc is the bracketed root (scipy.optimize.brentq) of
     duration(vc) = duration. Covered: rest to rest, any duration >= the minimum (vc -> 0 makes it as long as asked);
     dq = 0 rest to rest: standing still for `duration`; boundary velocities: every duration down to vc's lower end
-    of the connected range where the changes alone do not pass the goal (found on a 1% geometric grid of vc);
-    a longer duration raises InfeasibleProblem stating the longest one (it would need another shape: a stop, a
-    cruise against the motion). dq = 0 with v0 != v1 likewise.
+    of the connected range where the changes alone do not pass the goal (found on a 1% geometric grid of vc), and
+    beyond it a cruise at any vc in [-V, V], backward included (_any_cruise); a duration no such profile takes
+    raises ShapeNotSupported naming the nearest durations built. dq = 0 with v0 != v1 likewise.
     A duration below the minimum raises InfeasibleProblem naming the limit that would be needed."""
     sign, height, u0, u1, v0, v1 = _orient(
         start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit
@@ -352,7 +419,8 @@ def profile_with_duration(
     duration = float(duration)
     if not (math.isfinite(duration) and duration >= 0.0):
         raise InvalidProblem(f"duration must be a finite number >= 0 (got {duration!r})", loc=("duration",))
-    fastest = minimum_time_profile(start_position, goal_position, start_velocity, goal_velocity, V, A, J)
+    if fastest is None:
+        fastest = minimum_time_profile(start_position, goal_position, start_velocity, goal_velocity, V, A, J)
     minimum = fastest.duration()
     if duration < minimum * (1.0 - ROUNDING):
         raise _too_short(duration, minimum, sign, height, u0, u1, V, A, J, fastest)
@@ -361,9 +429,9 @@ def profile_with_duration(
     if height == 0.0 and u0 == 0.0 and u1 == 0.0:
         durations = np.array([0.0, 0.0, 0.0, duration, 0.0, 0.0, 0.0])
         return Phases(durations=durations, jerks=sign * J * _PHASE_JERK_SIGNS, start_position=float(start_position), start_velocity=0.0)
-    peak = max(fastest.break_states()[3, 1] * sign, 0.0)  # oriented velocity at the cruise (the minimum-time peak)
-    if peak <= 0.0:
-        raise InfeasibleProblem(f"duration {duration:.9g} s: this move has no cruise to lengthen (minimum {minimum:.9g} s)", loc=("duration",))
+    peak = max(fastest._state_list[3][1] * sign, 0.0)  # oriented velocity at the cruise (the minimum-time peak)
+    if peak <= 0.0:  # the minimum-time profile overshoots and returns: a cruise at any velocity, either direction
+        return _any_cruise(duration, minimum, sign, height, u0, u1, v0, v1, V, A, J, start_position)
 
     def excess(cruise_velocity: float) -> float:
         return _through_distance(cruise_velocity, u0, u1, A, J) - height
@@ -376,16 +444,12 @@ def profile_with_duration(
     while lower == upper:
         candidate = lower * 0.99
         if candidate <= 1e-12 * peak:
-            raise InfeasibleProblem(f"duration {duration:.9g} s is too long for this profile shape (minimum {minimum:.9g} s)", loc=("duration",))
+            return _any_cruise(duration, minimum, sign, height, u0, u1, v0, v1, V, A, J, start_position)
         if excess(candidate) > 0.0:
             edge = lower if excess(lower) >= 0.0 else brentq(excess, candidate, lower, xtol=1e-17 * peak, rtol=8.9e-16)
             longest = _duration_at(edge, height, u0, u1, A, J)[0]
-            if duration > longest:
-                raise InfeasibleProblem(
-                    f"duration {duration:.9g} s: with start_velocity {v0:.6g} and goal_velocity {v1:.6g} the longest duration of a double-S "
-                    f"profile (change, cruise, change) is {longest:.9g} s (minimum {minimum:.9g} s); give a duration in that range",
-                    loc=("duration",),
-                )
+            if duration > longest:  # past this branch's longest: a slower or backward cruise elsewhere
+                return _any_cruise(duration, minimum, sign, height, u0, u1, v0, v1, V, A, J, start_position)
             lower = edge
             break
         if _duration_at(candidate, height, u0, u1, A, J)[0] >= duration:
@@ -397,3 +461,69 @@ def profile_with_duration(
     )
     cruise = _duration_at(cruise_velocity, height, u0, u1, A, J)[1]
     return _build(sign, u0, cruise_velocity, u1, cruise, height, start_position, v0, A, J)
+
+
+def _cruise_grid(velocity_limit: float) -> list[float]:
+    """Cruise velocities of the scan of _any_cruise, per side [units/s]: from the limit down to 1e-9 of it, geometric near 0
+    (where the duration grows without bound)."""
+    linear = [velocity_limit * (1.0 - k / 48.0) for k in range(47)]
+    geometric = [velocity_limit * 10.0 ** (-2.0 - 7.0 * k / 23.0) for k in range(24)]
+    return linear + geometric
+
+
+def _any_cruise(duration, minimum, sign, height, u0, u1, v0, v1, V, A, J, start_position) -> Phases:
+    """A change u0 -> vc, a cruise at vc, a change vc -> u1 taking exactly `duration`, vc anywhere in [-V, V] (not 0): forward or
+    backward (against the motion), with a cruise of (height - D(vc))/vc >= 0. Its duration
+    T(|vc - u0|) + T(|u1 - vc|) + (height - D(vc))/vc grows without bound as vc -> 0 on the side where the cruise is positive,
+    so long durations are always built; a duration between this shape's ranges raises ShapeNotSupported (the motion may exist
+    with another shape: lower accelerations or an asymmetric change), naming the nearest durations it builds. The ranges are
+    found on a scan of vc (_cruise_grid, each side; the edges where the cruise vanishes by brentq), the root by brentq."""
+
+    def excess(vc: float) -> float:
+        return height - _through_distance(vc, u0, u1, A, J)
+
+    def total(vc: float) -> float:
+        return _duration_at(vc, height, u0, u1, A, J)[0]
+
+    tolerance = ROUNDING * max(abs(height), V * duration, 1e-300)
+    below, above = -math.inf, math.inf  # the nearest durations built, for the message
+    for side in (1.0, -1.0):
+        points = []  # (vc, duration or None where the cruise would be negative)
+        for magnitude in _cruise_grid(V):
+            vc = side * magnitude
+            points.append((vc, total(vc) if excess(vc) * side >= -tolerance else None))
+        refined = [points[0]]
+        for (a, ta), (b, tb) in zip(points, points[1:]):
+            if (ta is None) != (tb is None):  # an edge between: the cruise vanishes there
+                edge = brentq(excess, a, b, xtol=1e-17 * V, rtol=8.9e-16, maxiter=400)
+                edge_total, edge_cruise = _duration_at(edge, height, u0, u1, A, J)
+                refined.append((edge, edge_total - edge_cruise))
+            refined.append((b, tb))
+        for (a, ta), (b, tb) in zip(refined, refined[1:]):
+            if ta is None or tb is None:
+                continue
+            if (ta - duration) * (tb - duration) <= 0.0:
+                vc = (
+                    a
+                    if ta == duration
+                    else b
+                    if tb == duration
+                    else brentq(lambda x: total(x) - duration, a, b, xtol=1e-17 * V, rtol=8.9e-16, maxiter=400)
+                )
+                cruise = _duration_at(vc, height, u0, u1, A, J)[1]
+                if cruise >= -tolerance / V:
+                    return _build(sign, u0, vc, u1, max(cruise, 0.0), height, start_position, v0, A, J)
+            for t in (ta, tb):
+                if t < duration:
+                    below = max(below, t)
+                else:
+                    above = min(above, t)
+    nearest = " and ".join(f"{t:.9g} s" for t in (below, above) if math.isfinite(t))
+    raise ShapeNotSupported(
+        f"duration {duration:.9g} s: with start_velocity {v0:.6g} and goal_velocity {v1:.6g} no double-S profile built here (change, "
+        f"cruise at one velocity, change) takes exactly that long (minimum {minimum:.9g} s; nearest durations built: {nearest or 'none'}); "
+        "the motion may exist with another shape: give a duration nearer one of those, other boundary velocities, or synchronization "
+        "'none'",
+        loc=("duration",),
+        details={"nearest_durations": [t for t in (below, above) if math.isfinite(t)]},
+    )

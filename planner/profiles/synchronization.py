@@ -26,15 +26,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InfeasibleProblem, InvalidProblem
+from ..errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
 from ..limits import LIMIT_TOLERANCE
 from ..trajectory import PiecewisePolynomial
+from . import fast
 
 MERGE = 1e-12
 """Phase boundaries closer than this share of the duration are one break."""
 MAX_BINDING_PHASES = 64
 """Binding phases reported at most."""
 BLOCKED_SEARCH_STEPS = 200
+FAST = {"double_s": fast.double_s_rest_to_rest, "trapezoidal": fast.trapezoidal_rest_to_rest}
+"""Straight-line closed forms of the rest-to-rest, time-synchronized, minimum-time case (planner.profiles.fast)."""
+UNBUILT = (InfeasibleProblem, ShapeNotSupported)
+"""The errors of a one-joint profile that a synchronization may step around (another common duration)."""
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,8 @@ class ProfileKind:
     quantities: tuple[str, ...]
     minimum_time: Callable
     with_duration: Callable
+    stretch: Callable | None = None
+    """stretch(fastest, q0, q1, v0, v1, *limits, duration): with_duration given the joint's minimum-time phases (not rebuilt)."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +64,12 @@ class JointPhases:
 
 
 def _absolute(phases, start_time: float, width: int) -> JointPhases:
+    rows = getattr(phases, "rows", None)
+    if rows is not None:  # plain floats: two array constructions
+        breaks, coefficients = rows()
+        if len(coefficients[0]) < width:
+            coefficients = [row + [0.0] * (width - len(row)) for row in coefficients]
+        return JointPhases(np.array([start_time + t for t in breaks]) if start_time else np.array(breaks), np.array(coefficients))
     c = np.asarray(phases.coefficients(), dtype=float)
     padded = np.zeros((c.shape[0], width))
     padded[:, : c.shape[1]] = c
@@ -75,6 +88,10 @@ def synchronize(kind: ProfileKind, positions, start_velocity, end_velocity, limi
     "binding_phases"}. Raises InvalidProblem / InfeasibleProblem
     naming the joint and the rule."""
     positions = np.asarray(positions, dtype=float)
+    if synchronization == "time" and duration is None and positions.shape[0] == 2 and kind.name in FAST:
+        fast = _fast_rest_to_rest(kind, positions, start_velocity, end_velocity, limits, start_time, width)
+        if fast is not None:
+            return fast
     legs, dof = positions.shape[0] - 1, positions.shape[1]
     rest = np.zeros(dof)
     joints, minimum, time = None, [], start_time
@@ -105,6 +122,53 @@ def synchronize(kind: ProfileKind, positions, start_velocity, end_velocity, limi
     return trajectory, info
 
 
+def _fast_rest_to_rest(kind: ProfileKind, positions: np.ndarray, start_velocity, end_velocity, limits, start_time: float, width: int):
+    """synchronize's answer from planner.profiles.fast (rest to rest, time-synchronized, minimum time), or None."""
+    if np.any(start_velocity) or np.any(end_velocity):
+        return None
+    bounds = [np.asarray(x, dtype=float).tolist() for x in limits]
+    found = FAST[kind.name](positions[0].tolist(), positions[1].tolist(), *bounds)
+    if found is None:
+        return None
+    durations, rows, minimum, target, peak_phases = found
+    end = start_time + target
+    breaks = []
+    for phases in durations:
+        joint, t = [start_time], 0.0
+        for tau in phases:  # as _absolute: start_time + the phases' running sum
+            t += tau
+            joint.append(start_time + t)
+        joint[-1] = end  # the duration exactly, not a sum of phases
+        breaks.append(joint)
+    if width > len(rows[0][0]):
+        rows = [[row + [0.0] * (width - len(row)) for row in joint] for joint in rows]
+    starts = np.array(breaks)
+    every = starts.ravel().copy()
+    starts[:, -1] = np.inf  # padding: no phase starts at the end
+    trajectory = assemble_table(start_time, end, every, starts, np.array(rows))
+    trajectory.known_peaks = phase_peaks(breaks, rows, peak_phases)
+    info = {
+        "synchronization": "time",
+        "minimum_durations": [minimum],
+        "arrival_times": [start_time, end],
+        "binding_phases": binding_phases_of(breaks, rows, dict(zip(kind.quantities, (np.asarray(x, dtype=float) for x in limits)))),
+    }
+    return trajectory, info
+
+
+def phase_peaks(breaks_per_joint: list[list[float]], rows_per_joint: list[list[list[float]]], phases: tuple[int, int, int]) -> dict:
+    """The exact peaks of per-joint rest-to-rest phases in planner.analysis.peaks' form {quantity: (signed values, instants)}:
+    velocity, acceleration and jerk each at the start of its phase in `phases` (planner.profiles.fast.PEAK_PHASES: where the
+    profile first reaches it; the velocity's extremes lie where the acceleration is 0, at breaks, the acceleration is
+    piecewise linear, the jerk piecewise constant), the value from the phase's own coefficients."""
+    table = {}
+    for quantity, order, phase in zip(("velocity", "acceleration", "jerk"), (1, 2, 3), phases):
+        factor = (1.0, 1.0, 2.0, 6.0)[order]
+        values = [factor * rows[phase][order] if order < len(rows[phase]) else 0.0 for rows in rows_per_joint]
+        table[quantity] = (values, [breaks[phase] for breaks in breaks_per_joint])
+    return table
+
+
 def synchronized_joints(kind: ProfileKind, start, goal, start_velocity, end_velocity, limits: list[np.ndarray], synchronization: str,
                         duration: float | None, start_time: float, width: int):  # fmt: skip
     """One leg, start -> goal (dof,) each: (per-joint JointPhases on a common [start_time, end], each joint's own
@@ -124,8 +188,15 @@ def synchronized_joints(kind: ProfileKind, start, goal, start_velocity, end_velo
             minimum = [_own_minimum(kind, arguments[j]) for j in range(dof)]
         target = duration if duration is not None or synchronization == "none" else max(minimum)
         if target is not None:
-            built = [p if p is not None and p.duration() == target else _try(kind.with_duration, (*arguments[j], target)) for j, p in enumerate(own)]
-            blocked = [j for j, p in enumerate(built) if isinstance(p, InfeasibleProblem)]
+            built = [
+                p
+                if p is not None and p.duration() == target
+                else _try(kind.with_duration, (*arguments[j], target))
+                if p is None or kind.stretch is None
+                else _try(kind.stretch, (p, *arguments[j], target))
+                for j, p in enumerate(own)
+            ]
+            blocked = [j for j, p in enumerate(built) if isinstance(p, UNBUILT)]
             if blocked and duration is None:  # boundary velocities block the slowest time for a joint: the first common one
                 target = _common_duration(kind, arguments, target, blocked)
                 built = [
@@ -168,20 +239,20 @@ def _joint(j: int, build: Callable, args: tuple):
     """build(*args) for joint j, its errors naming the joint."""
     try:
         return build(*args)
-    except InfeasibleProblem as error:
+    except UNBUILT as error:
         raise type(error)(f"joint {j}: {error.message}", loc=error.errors[0]["loc"] if error.errors else ()) from None
 
 
 def _try(build: Callable, args: tuple):
-    """build(*args), or the InfeasibleProblem it raises."""
+    """build(*args), or the InfeasibleProblem / ShapeNotSupported it raises."""
     try:
         return build(*args)
-    except InfeasibleProblem as error:
+    except UNBUILT as error:
         return error
 
 
 def _fits(kind: ProfileKind, args: tuple, duration: float) -> bool:
-    return not isinstance(_try(kind.with_duration, (*args, duration)), InfeasibleProblem)
+    return not isinstance(_try(kind.with_duration, (*args, duration)), UNBUILT)
 
 
 def _common_duration(kind: ProfileKind, arguments: list[tuple], slowest: float, blocked: list[int]) -> float:
@@ -199,7 +270,7 @@ def _common_duration(kind: ProfileKind, arguments: list[tuple], slowest: float, 
                 break
             low = high
         else:
-            raise InfeasibleProblem(
+            raise ShapeNotSupported(
                 f"joint {j} cannot take {target!r} s or any longer duration within its limits with these boundary velocities (a slower "
                 "motion would have to overshoot and come back): no time-synchronized profile; use synchronization 'none' or other "
                 "boundary velocities",
@@ -271,7 +342,7 @@ def _phase(kind: ProfileKind, q0, q1, v0, v1, limit, duration, start_time: float
 def _joint_line(build: Callable, args: tuple):
     try:
         return build(*args)
-    except InfeasibleProblem as error:
+    except UNBUILT as error:
         raise type(error)(f"the joint-space line (synchronization 'phase', normalized limits): {error.message}", loc=error.errors[0]["loc"]) from None
 
 
@@ -279,22 +350,30 @@ def assemble(joints: list[JointPhases], width: int) -> PiecewisePolynomial:
     """One PiecewisePolynomial from per-joint phases on [start, end] (the same for every joint): the union of
     their breaks, each joint's phase polynomial shifted to each piece and normalized by its length."""
     start, end = float(joints[0].breaks[0]), float(joints[0].breaks[-1])
-    merge = MERGE * (end - start)
-    every = np.unique(np.concatenate([p.breaks for p in joints]))
-    every = every[(every - start > merge) & (end - every > merge)]
-    if every.size > 1:  # drop breaks within `merge` of the one before
-        every = every[np.concatenate([[True], np.diff(every) > merge])]
-    breaks = np.concatenate([[start], every, [end]])
-    m, dof = breaks.size - 1, len(joints)
-    h = np.diff(breaks)
-    middle = breaks[:-1] + 0.5 * h
     phases = max(p.coefficients.shape[0] for p in joints)
+    dof = len(joints)
     starts = np.full((dof, phases + 1), np.inf)  # every joint's phase starts, padded with inf (never reached)
     table = np.zeros((dof, phases, width))
     for j, p in enumerate(joints):
         k = p.coefficients.shape[0]
         starts[j, :k] = p.breaks[:-1]
         table[j, :k] = p.coefficients
+    return assemble_table(start, end, np.concatenate([p.breaks for p in joints]), starts, table)
+
+
+def assemble_table(start: float, end: float, every, starts: np.ndarray, table: np.ndarray) -> PiecewisePolynomial:
+    """assemble's core: every: all the joints' breaks (any order, repeats allowed) [s]; starts (dof, k+1) each joint's phase
+    starts padded with inf; table (dof, k, width) each joint's local power-basis coefficients per phase."""
+    dof, phases, width = table.shape
+    merge = MERGE * (end - start)
+    every = np.sort(np.asarray(every, dtype=float).ravel())  # repeats go with the merge below (cheaper than np.unique)
+    every = every[(every - start > merge) & (end - every > merge)]
+    if every.size > 1:  # drop breaks within `merge` of the one before
+        every = every[np.concatenate([[True], np.diff(every) > merge])]
+    breaks = np.concatenate([[start], every, [end]])
+    m = breaks.size - 1
+    h = np.diff(breaks)
+    middle = breaks[:-1] + 0.5 * h
     phase = (middle[None, :, None] >= starts[:, None, 1:]).sum(axis=2)  # (dof, m): the phase holding each piece's middle
     rows = np.arange(dof)[:, None]
     c = table[rows, phase].transpose(2, 1, 0).copy()  # (width, m, dof), power-first
@@ -317,27 +396,49 @@ def assemble(joints: list[JointPhases], width: int) -> PiecewisePolynomial:
 def binding_phases(joints: list[JointPhases], limits: dict[str, np.ndarray]) -> list[dict]:
     """The phases over which a limit binds, whole: {joint, quantity, start_time, end_time} [s], constant velocity,
     acceleration or jerk at its limit (within planner.limits.LIMIT_TOLERANCE), at most MAX_BINDING_PHASES.
-    Plain floats: a few phases per joint."""
+    Plain floats: a few phases per joint. A phase of non-zero jerk can bind only the jerk, one of zero jerk and
+    non-zero acceleration only the acceleration, a cruise only the velocity (the limits are > 0)."""
+    return binding_phases_of([p.breaks.tolist() for p in joints], [p.coefficients.tolist() for p in joints], limits)
+
+
+def binding_phases_of(breaks_per_joint: list[list[float]], rows_per_joint: list[list[list[float]]], limits: dict[str, np.ndarray]) -> list[dict]:
+    """binding_phases from plain lists: each joint's breaks (k+1,) [s] and coefficient rows (k, width)."""
     found = []
-    bounds = {q: limits[q].tolist() for q in ("velocity", "acceleration", "jerk") if q in limits}
     share = 1 - LIMIT_TOLERANCE
-    for j, p in enumerate(joints):
-        breaks = p.breaks.tolist()
-        last: dict[str, dict] = {}
-        for i, row in enumerate(p.coefficients.tolist()):
+    names = ("velocity", "acceleration", "jerk")
+    bounds = [limits[q].tolist() if q in limits else None for q in names]
+    for j, (breaks, coefficient_rows) in enumerate(zip(breaks_per_joint, rows_per_joint)):
+        # per joint: the smallest value that binds each quantity, inf where none (not limited, or an infinite limit)
+        needed = [math.inf if b is None or math.isinf(b[j]) else b[j] * share for b in bounds]
+        last = [None, None, None]
+        for i, row in enumerate(coefficient_rows):
             a, b = breaks[i], breaks[i + 1]
             if not b > a:
                 continue
-            c1, c2, c3 = (row + [0.0, 0.0, 0.0])[1:4]
-            for quantity, value, constant in (("velocity", c1, c2 == 0.0 and c3 == 0.0), ("acceleration", 2 * c2, c3 == 0.0), ("jerk", 6 * c3, True)):
-                bound = bounds.get(quantity)
-                if bound is None or not constant or not abs(value) >= bound[j] * share or math.isinf(bound[j]):
-                    continue
-                previous = last.get(quantity)
-                if previous is not None and previous["end_time"] == a:
-                    previous["end_time"] = b
-                else:
-                    last[quantity] = entry = {"joint": j, "quantity": quantity, "start_time": a, "end_time": b}
-                    found.append(entry)
+            c2 = row[2] if len(row) > 2 else 0.0
+            c3 = row[3] if len(row) > 3 else 0.0
+            if c3 != 0.0:
+                index, value = 2, 6.0 * c3
+            elif c2 != 0.0:
+                index, value = 1, 2.0 * c2
+            else:
+                index, value = 0, row[1]
+            if not abs(value) >= needed[index]:
+                continue
+            previous = last[index]
+            if previous is not None and previous["end_time"] == a:
+                previous["end_time"] = b
+            else:
+                last[index] = entry = {"joint": j, "quantity": names[index], "start_time": a, "end_time": b}
+                found.append(entry)
     found.sort(key=lambda e: (e["joint"], e["start_time"]))
     return found[:MAX_BINDING_PHASES]
+
+
+def trajectory_binding_phases(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray]) -> list[dict]:
+    """binding_phases of an assembled trajectory (e.g. uniformly time-scaled): its pieces as each joint's phases, their
+    normalized coefficients c_k back to the local power basis c_k / h^k; limits: {quantity: (dof,)}."""
+    h = trajectory.intervals
+    width = trajectory.coefficients.shape[2]
+    local = trajectory.coefficients / (h[:, None, None] ** np.arange(width)[None, None, :])
+    return binding_phases([JointPhases(trajectory.breaks, local[:, j, :]) for j in range(trajectory.dof)], limits)

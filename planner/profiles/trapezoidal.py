@@ -58,6 +58,16 @@ class TrapezoidalPhases:
             q, v = q + v * h + 0.5 * a * h * h, v + a * h
         return out
 
+    def rows(self) -> tuple[list[float], list[list[float]]]:
+        """Plain-float (breaks (4,) from 0 [s], coefficients (3, 3) as in ``coefficients``): the synchronization's fast path."""
+        breaks, rows = [0.0], []
+        q, v = float(self.start_position), float(self.start_velocity)
+        for h, a in zip(self.durations.tolist(), self.accelerations.tolist()):
+            rows.append([q, v, 0.5 * a])
+            q, v = q + v * h + 0.5 * a * h * h, v + a * h
+            breaks.append(breaks[-1] + h)
+        return breaks, rows
+
     def states_at(self, t) -> np.ndarray:
         """(3, T) position, velocity, acceleration at times t (T,) from 0 [s]; after the end the goal state continues
         at constant velocity."""

@@ -62,3 +62,38 @@ def test_bad_bodies_get_422_naming_the_field(client):
     assert response.status_code == 422 and "collinear" in response.json()["detail"][0]["msg"]
     response = client.post("/v1/plan", json={"method": "double_s", "positions": [0, 1], "limits": {"velocity": 1}})
     assert response.status_code == 422 and "limits.acceleration and limits.jerk" in response.json()["detail"][0]["msg"]
+
+
+def test_a_duration_no_built_shape_takes_is_a_422_saying_so_not_infeasible(client):
+    # Ruckig takes exactly this duration (tests/planner/profiles/test_double_s.py): the motion exists, the shapes built here
+    # (change, cruise, change) do not take it, so the answer is shape_not_supported with what to change, never "infeasible"
+    case = (
+        -2.5193487742278236,
+        -1.2441214050563982,
+        -0.31139712075908976,
+        1.8143297707192976,
+        3.0375443832603053,
+        6.144488351212161,
+        4.94391453961934,
+    )
+    body = {
+        "method": "double_s",
+        "positions": [[case[0]], [case[1]]],
+        "start_velocity": [case[2]],
+        "end_velocity": [case[3]],
+        "limits": {"velocity": case[4], "acceleration": case[5], "jerk": case[6]},
+    }
+    minimum = planner.solve(body).duration
+    response = client.post("/v1/plan", json={**body, "duration": 1.2 * minimum})
+    assert response.status_code == 422
+    detail = response.json()["detail"][0]
+    assert detail["type"] == "shape_not_supported"
+    assert "duration" in detail["msg"] and "no double-S profile built here" in detail["msg"] and "give a duration nearer" in detail["msg"]
+    assert "infeasible" not in detail["type"]
+
+
+def test_shape_not_supported_maps_to_422():
+    from api.errors import PLANNER_ERROR_STATUS
+    from planner.errors import InfeasibleProblem, ShapeNotSupported
+
+    assert PLANNER_ERROR_STATUS[ShapeNotSupported] == 422 and not issubclass(ShapeNotSupported, InfeasibleProblem)

@@ -300,3 +300,95 @@ def test_position_bounds_are_nlp_constraints_and_are_met(free):
     result = min_time({**bounded_body, "methods": ["optimized_durations"], "include_samples": True, "samples": 10_000})
     positions = np.asarray(result["methods"]["optimized_durations"]["samples"]["position"])
     assert positions[:, 1].max() <= 1.95 * (1 + 1e-9) and positions[:, 1].max() > 1.95 - 0.01  # the bound binds
+
+
+def _context(body: dict) -> MethodContext:
+    request = parse_min_time(body)
+    trajectory = solve(request, time_scaling="none").trajectory
+    normalization = Normalization.of(trajectory, request.limit_arrays)
+    return MethodContext(request, trajectory, normalization, baseline=trajectory.scale_time(normalization.uniform_factor))
+
+
+def test_toppra_knot_timing_passes_the_knots_at_its_arrival_times():
+    from planner.min_time import toppra_method
+
+    context = _context(random_spline(22, 2, 5))
+    path = context.normalization.path(context.trajectory)
+    retiming = toppra_method.retime(context.request, context.trajectory, context.normalization, gridpoints=200)
+    times, states = toppra_method.knot_timing(retiming, path, 2)
+    assert times[0] == 0.0 and times[-1] == retiming.motion.duration and np.all(np.diff(times) > 0)
+    # the retimed motion q(s(t)) is at each knot at its arrival time, with the velocity q_s(s_k) ds/dt there
+    np.testing.assert_allclose(retiming.motion(times), path.knot_values(0), atol=1e-9)
+    np.testing.assert_allclose(states[0], path.knot_values(0), atol=0)
+    s, sd = retiming.gridpoints, retiming.path_velocities  # ds/dt at the knots: constant d2s/dt2 between grid points
+    i = np.clip(s.searchsorted(path.breaks, side="right") - 1, 0, s.size - 2)
+    u = (sd[i + 1] ** 2 - sd[i] ** 2) / (2 * (s[i + 1] - s[i]))
+    speed = np.sqrt(sd[i] ** 2 + 2 * u * (path.breaks - s[i]))
+    np.testing.assert_allclose(states[1], path.knot_values(1) * speed[:, None], atol=1e-9)
+
+
+@pytest.mark.parametrize("seed, knots", [(21, 3), (22, 5)])
+def test_the_free_answer_is_at_or_below_the_toppra_start_answer(seed, knots):
+    """The free-knot NLP from TOPP-RA's timing (its knot arrival times and velocities) finds the same optimum as from
+    the family's answer, which optimized_durations returns: never above the TOPP-RA start's verified answer."""
+    from planner.min_time.optimized_durations import peer_starts
+
+    body = random_spline(seed, 2, knots)
+    context = _context(body)
+    conditions = duration_nlp.record_conditions(context.request)
+    starts = dict(peer_starts(context, conditions, ("toppra", "ruckig")))
+    start = starts["TOPP-RA's timing"]
+    assert start.segment_count == knots - 1 and start.breaks[-1] < context.baseline.breaks[-1]
+    outcome = duration_nlp.optimize(
+        context.request,
+        context.normalization,
+        start,
+        time.perf_counter() + 60,
+        2000,
+        free_knot_states=True,
+        conditions=conditions,
+        incumbent_s=context.baseline.duration,
+    )
+    assert outcome.durations is not None
+    verified = outcome.trajectory
+    assert context.normalization.limit_ratio(context.normalization.motion(verified)) <= 1 + 1e-9
+    entry = run({**body, "optimized_durations": {"free_knot_states": True, "max_wall_time_s": 15.0}})["optimized_durations"]
+    assert entry["continuity"] == "C1"
+    assert entry["duration"] <= outcome.durations.sum() * (1 + 1e-6)
+
+
+def test_jerk_limited_free_knot_states_also_start_from_ruckigs_timing():
+    """With a jerk limit the free NLP can start from Ruckig per segment's timing (its segment durations, its target
+    knot states; run when the family's own NLP does not finish): Ruckig's own duration, through the knots, and the
+    NLP from it returns a verified answer shorter than the uniformly scaled plan it has to beat."""
+    from planner.min_time.optimized_durations import peer_starts, ruckig_durations
+
+    body = jerk_limited(random_spline(24, 2, 5, "via_points", degree=5))
+    context = _context(body)
+    conditions = duration_nlp.record_conditions(context.request)
+    ((label, start),) = peer_starts(context, conditions)
+    assert label == "Ruckig per segment's timing"
+    ruckig = min_time({**body, "methods": ["uniform_scaling", "ruckig"]})["methods"]["ruckig"]
+    assert ruckig["status"] == "ok"
+    assert start.duration == pytest.approx(ruckig["duration"], rel=1e-9)
+    np.testing.assert_allclose(ruckig_durations(context), ruckig["segment_durations"], rtol=1e-9)
+    np.testing.assert_allclose(start(start.breaks), np.asarray(body["positions"]), atol=1e-9)  # through the knots
+    outcome = duration_nlp.optimize(
+        context.request,
+        context.normalization,
+        start,
+        time.perf_counter() + 60,
+        2000,
+        free_knot_states=True,
+        conditions=conditions,
+        incumbent_s=context.baseline.duration,
+    )
+    assert outcome.durations is not None and outcome.durations.sum() < context.baseline.duration
+    answer = context.normalization.motion(outcome.trajectory)
+    assert context.normalization.limit_ratio(answer) <= 1 + 1e-9
+    np.testing.assert_allclose(outcome.trajectory(outcome.trajectory.breaks), np.asarray(body["positions"]), atol=1e-9)
+    c, h, k = answer.coefficients, answer.intervals, np.arange(answer.coefficients.shape[2])
+    for r, falling in ((1, k), (2, k * (k - 1))):  # a C2 quintic: velocity and acceleration continuous at the knots
+        left = (c[:-1] * falling).sum(axis=2) / h[:-1, None] ** r
+        right = c[1:, :, r] * r / h[1:, None] ** r
+        np.testing.assert_allclose(left, right, rtol=1e-7, atol=1e-7)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import ruckig
 
-from planner.errors import InfeasibleProblem, InvalidProblem
+from planner.errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
 from planner.profiles.double_s import Phases, minimum_time_profile, profile_with_duration
 
 
@@ -50,7 +50,8 @@ def assert_sound(profile, case, duration=None):
     """Ends at the goal state (1e-12), continuous at the breaks (1e-12), peaks within the limits (1e-12 relative)."""
     start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit = case
     states = profile.break_states()
-    position_scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), 1e-300)
+    # the positions the motion reaches (an overshoot-and-return travels past both ends): the rounding of its integration
+    position_scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), float(np.max(np.abs(states[:, 0]))), 1e-300)
     assert np.all(profile.durations >= 0.0)
     assert np.all(np.abs(profile.jerks) <= jerk_limit * (1 + 1e-15))
     assert abs(states[-1, 0] - goal_position) <= 1e-12 * position_scale
@@ -178,14 +179,60 @@ def test_infeasible_boundary_velocities_name_the_field():
     with pytest.raises(InfeasibleProblem, match="start_velocity 1.5 exceeds velocity_limit 1") as error:
         minimum_time_profile(0.0, 1.0, 1.5, 0.0, 1.0, 1.0, 1.0)
     assert error.value.errors[0]["loc"] == ("start_velocity",)
-    # stopping from 1 with A = J = 1 takes 2 s and covers 1 > 0.5: the joint would pass the goal
-    with pytest.raises(InfeasibleProblem, match="goal_velocity: the fastest change of velocity from 1 to 0.*covers 1, past the displacement 0.5"):
-        minimum_time_profile(0.0, 0.5, 1.0, 0.0, 1.0, 1.0, 1.0)
-    # the reference needs another profile type there: its time-optimal motion passes 0.5 and comes back
-    trajectory = ruckig_trajectory(0.0, 0.5, 1.0, 0.0, 1.0, 1.0, 1.0)
-    assert max(trajectory.at_time(t)[0][0] for t in np.linspace(0.0, trajectory.duration, 401)) > 0.5 + 1e-3
     with pytest.raises(InvalidProblem, match="jerk_limit must be a finite number > 0"):
         minimum_time_profile(0.0, 1.0, 0.0, 0.0, 1.0, 1.0, 0.0)
+
+
+def test_overshoot_and_return_when_stopping_passes_the_goal():
+    # stopping from 1 with A = J = 1 takes 2 s and covers 1 > 0.5: the time-optimal motion passes 0.5 and comes back
+    case = (0.0, 0.5, 1.0, 0.0, 1.0, 1.0, 1.0)
+    profile = minimum_time_profile(*case)
+    assert np.min(profile.break_states()[:, 1]) < 0.0  # the velocity changes sign: the return
+    assert np.max(profile.break_states()[:, 0]) > 0.5 + 1e-3
+    assert_matches_ruckig(case, profile)
+    assert_sound(profile, case)
+    trajectory = ruckig_trajectory(*case)
+    assert max(trajectory.at_time(t)[0][0] for t in np.linspace(0.0, trajectory.duration, 401)) > 0.5 + 1e-3
+
+
+def overshooting_case(rng):
+    """A random case whose direct velocity change covers more than the displacement (in its direction): an overshoot."""
+    while True:
+        case = random_case(rng, boundary_velocities=True)
+        start_position, _, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit = case
+        direct = minimum_time_profile(0.0, 1e9 * np.sign(start_velocity + goal_velocity or 1.0), start_velocity, goal_velocity, velocity_limit,
+                                      acceleration_limit, jerk_limit)  # fmt: skip
+        # the distance of the fastest change v0 -> v1 alone, mean velocity times its time (symmetric acceleration)
+        change = abs(start_velocity - goal_velocity)
+        full = acceleration_limit**2 / jerk_limit
+        time = change / acceleration_limit + acceleration_limit / jerk_limit if change >= full else 2.0 * math.sqrt(change / jerk_limit)
+        distance = 0.5 * (start_velocity + goal_velocity) * time
+        if direct.duration() > 0.0 and abs(distance) > 1e-3:
+            goal = start_position + distance * rng.uniform(-0.5, 0.95)  # short of the direct change's distance, or behind the start
+            return (start_position, float(goal), *case[2:])
+
+
+def test_overshoot_and_return_matches_ruckig_on_random_cases():
+    rng = np.random.default_rng(1616)
+    reversed_ = 0
+    for _ in range(300):
+        case = overshooting_case(rng)
+        profile = minimum_time_profile(*case)
+        assert_matches_ruckig(case, profile)
+        assert_sound(profile, case)
+        states = profile.break_states()
+        reversed_ += bool(np.any(np.sign(states[1:-1, 1]) != np.sign(states[0, 1])))
+    assert reversed_ >= 100  # most of them turn back: the shape this covers
+
+
+def test_zero_displacement_moving_start_and_goal_match_ruckig():
+    rng = np.random.default_rng(17)
+    for _ in range(100):
+        case = random_case(rng, boundary_velocities=True)
+        case = (case[0], case[0], *case[2:])
+        profile = minimum_time_profile(*case)
+        assert_matches_ruckig(case, profile)
+        assert_sound(profile, case)
 
 
 def test_phases_evaluation_matches_its_coefficients_and_breaks():
@@ -215,27 +262,76 @@ def test_profile_with_duration_rest_to_rest_from_minimum_to_five_times():
                 assert abs(profile.peak_velocity) < abs(minimum_time_profile(*case).peak_velocity)
 
 
+def ruckig_duration_at_least(case, duration):
+    """Ruckig's duration with minimum_duration set (its synchronization step): `duration` exactly when a profile of that
+    duration exists within the limits, else longer (a blocked interval)."""
+    start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit = case
+    generator, parameters, trajectory = ruckig.Ruckig(1), ruckig.InputParameter(1), ruckig.Trajectory(1)
+    parameters.current_position, parameters.current_velocity, parameters.current_acceleration = [start_position], [start_velocity], [0.0]
+    parameters.target_position, parameters.target_velocity, parameters.target_acceleration = [goal_position], [goal_velocity], [0.0]
+    parameters.max_velocity, parameters.max_acceleration, parameters.max_jerk = [velocity_limit], [acceleration_limit], [jerk_limit]
+    parameters.minimum_duration = duration
+    assert generator.calculate(parameters, trajectory) in (ruckig.Result.Working, ruckig.Result.Finished)
+    return trajectory.duration
+
+
 def test_profile_with_duration_with_boundary_velocities():
     rng = np.random.default_rng(8)
-    built = 0
-    for _ in range(200):
+    built = unsupported = 0
+    for index in range(300):
         case = random_case(rng, boundary_velocities=True)
-        try:
-            minimum = minimum_time_profile(*case).duration()
-        except InfeasibleProblem:
-            continue
-        for factor in (1.0, 1.2, 2.0, 5.0):
+        if index % 3 == 0:  # short moves: overshoots, backward cruises
+            case = (case[0], case[0] + float(rng.uniform(-0.2, 0.2)), *case[2:])
+        minimum = minimum_time_profile(*case).duration()
+        for factor in (1.0, 1.2, 2.0, 5.0, 30.0):
             try:
                 profile = profile_with_duration(*case, minimum * factor)
-            except InfeasibleProblem as error:
-                assert "the longest duration of a double-S profile (change, cruise, change) is" in error.message
-                longest = float(error.message.split("change) is ")[1].split(" s")[0])
-                assert_sound(profile_with_duration(*case, longest * (1 - 1e-7)), case, duration=longest * (1 - 1e-7))
-                assert minimum <= longest * (1 + 1e-9) and longest < minimum * factor
+            except ShapeNotSupported as error:  # never InfeasibleProblem at or above the (true) minimum
+                assert error.errors[0]["loc"] == ("duration",) and "give a duration nearer one of those" in error.message
+                nearest = error.errors[0]["nearest_durations"]
+                assert nearest and all(f"{t:.9g} s" in error.message for t in nearest)
+                for t in nearest:  # the durations it names are built
+                    assert_sound(profile_with_duration(*case, t), case, duration=t)
+                unsupported += 1
                 continue
             assert_sound(profile, case, duration=minimum * factor)
             built += 1
-    assert built >= 300
+    assert built >= 1350 and unsupported <= 100
+
+
+def test_unsupported_duration_is_not_called_infeasible():
+    # Ruckig takes exactly this duration (with lower acceleration plateaus): the motion exists, this planner's shape does not
+    case = (
+        -2.5193487742278236,
+        -1.2441214050563982,
+        -0.31139712075908976,
+        1.8143297707192976,
+        3.0375443832603053,
+        6.144488351212161,
+        4.94391453961934,
+    )
+    duration = 1.2 * minimum_time_profile(*case).duration()
+    assert ruckig_duration_at_least(case, duration) == pytest.approx(duration, rel=1e-9)
+    with pytest.raises(ShapeNotSupported, match="no double-S profile built here") as error:
+        profile_with_duration(*case, duration)
+    assert not isinstance(error.value, InfeasibleProblem) and error.value.kind == "shape_not_supported"
+
+
+def test_long_durations_cruise_backward_when_a_stop_passes_the_goal():
+    # v0 = v1 = 0.8 over 0.1 (V = A = J = 1): stopping alone covers 0.8 > 0.1, so a slow forward cruise would pass the goal; a
+    # backward cruise (the joint returns to the goal from beyond it) makes the move as long as asked, from about 5.12 s
+    case = (0.0, 0.1, 0.8, 0.8, 1.0, 1.0, 1.0)
+    minimum = minimum_time_profile(*case)
+    assert_matches_ruckig(case, minimum)
+    assert minimum.duration() == pytest.approx(0.125, rel=0.01)  # nearly a cruise at 0.8: 0.1 / 0.8
+    for duration in (5.2, 8.0, 60.0):
+        profile = profile_with_duration(*case, duration)
+        assert_sound(profile, case, duration=duration)
+        assert profile.durations[3] > 0.0 and profile.break_states()[3, 1] < 0.0  # the cruise runs backward
+        assert np.max(profile.break_states()[:, 0]) > 0.1  # past the goal, then back
+        assert ruckig_duration_at_least(case, duration) == pytest.approx(duration, rel=1e-9)
+    with pytest.raises(ShapeNotSupported, match="nearest durations built: 5.12"):
+        profile_with_duration(*case, 1.0)
 
 
 def test_profile_with_duration_zero_displacement_stands_still():
@@ -284,3 +380,40 @@ def test_too_short_duration_with_boundary_velocities_names_acceleration_and_jerk
     acceleration, jerk = float(words[words.index("acceleration_limit") + 1]), float(words[words.index("jerk_limit") + 1])
     assert (acceleration / 2.0) ** 1.5 == pytest.approx(jerk / 5.0, rel=1e-7)  # A k^2, J k^3
     assert minimum_time_profile(*case[:5], acceleration, jerk).duration() == pytest.approx(0.8 * minimum, rel=1e-7)
+
+
+def test_time_synchronization_steps_past_a_duration_no_shape_takes():
+    # joint 0 cannot take 1.2 x its minimum with the shapes built here (test above); joint 1 (rest to rest, no cruise, no
+    # constant acceleration: T = 4 (dq / (2 J))^(1/3)) is made exactly that slow: the common duration moves to the first
+    # one both joints take, never an "infeasible" answer
+    import planner
+
+    case = (
+        -2.5193487742278236,
+        -1.2441214050563982,
+        -0.31139712075908976,
+        1.8143297707192976,
+        3.0375443832603053,
+        6.144488351212161,
+        4.94391453961934,
+    )
+    slowest = 1.2 * minimum_time_profile(*case).duration()
+    jerk = 0.5 * (4.0 / slowest) ** 3
+    assert minimum_time_profile(0.0, 1.0, 0.0, 0.0, 100.0, 100.0, jerk).duration() == pytest.approx(slowest, rel=1e-12)
+    with pytest.raises(ShapeNotSupported):
+        profile_with_duration(*case, slowest)
+    body = {
+        "method": "double_s",
+        "positions": [[case[0], 0.0], [case[1], 1.0]],
+        "start_velocity": [case[2], 0.0],
+        "end_velocity": [case[3], 0.0],
+        "limits": {"velocity": [case[4], 100.0], "acceleration": [case[5], 100.0], "jerk": [case[6], jerk]},
+    }
+    plan = planner.solve(body)
+    assert plan.duration > slowest * (1 + 1e-9)
+    assert plan.solver["minimum_durations"][0][1] == pytest.approx(slowest, rel=1e-12)
+    assert_sound(profile_with_duration(*case, plan.duration), case, duration=plan.duration)  # joint 0 is built at the common duration
+    end = plan.trajectory(plan.trajectory.end_time)
+    assert end == pytest.approx([case[1], 1.0], abs=1e-12)
+    assert plan.trajectory(plan.trajectory.end_time, nu=1) == pytest.approx([case[3], 0.0], abs=1e-12)
+    assert plan.limits_check.satisfied
