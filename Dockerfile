@@ -3,6 +3,9 @@
 #   docker build -t trajectory-planner .
 #   docker run --rm -p 8000:8000 trajectory-planner
 #
+# The same image runs a Dask scheduler and its workers for batches (compose.yaml: `docker compose up`):
+#   dask scheduler    and    dask worker tcp://scheduler:8786 --nthreads 1
+#
 # Configuration is by environment: PLANNER_WORKERS (uvicorn worker processes), PLANNER_LOG_LEVEL, the
 # request caps of planner/caps.py (PLANNER_MAX_KNOTS, PLANNER_QP_MAX_WALL_TIME_S, ...) and the service
 # settings of api/settings.py (PLANNER_MAX_BODY_BYTES, ...). The image needs no network at run time:
@@ -42,12 +45,15 @@ RUN python -c "import tomllib; deps = tomllib.load(open('/tmp/pyproject.toml', '
     && rm /tmp/pyproject.toml /tmp/requirements.txt /tmp/constraints.txt
 
 # Source layer: the project itself, without its dependencies (already above), then a check that the
-# installed package imports (the working directory holds no source, so nothing imports from a tree).
+# installed package imports (the working directory holds no source, so nothing imports from a tree) and
+# that the image has the `dask scheduler` and `dask worker` commands compose.yaml runs.
 COPY --from=wheel /wheels /tmp/wheels
 RUN pip install --no-cache-dir --no-deps /tmp/wheels/*.whl \
     && rm -rf /tmp/wheels \
     && pip check \
-    && python -c "import planner, api.app"
+    && python -c "import planner, api.app, planner.batching, distributed" \
+    && dask scheduler --help > /dev/null \
+    && dask worker --help > /dev/null
 
 USER 10001:10001
 

@@ -32,6 +32,7 @@ SERVICE_LIMITS = (
     "timeout_keep_alive_s",
     "max_header_bytes",
     "backlog",
+    "max_batch_items",
 )
 """The settings ``Settings.limits()`` lists, in its order (before the planner's caps)."""
 
@@ -86,6 +87,13 @@ class Settings(EnvironmentSettings):
         16 * 1024, ge=1024, description="Largest request line plus headers accepted, in bytes (h11's incomplete-event limit); a larger head gets 400."
     )
     backlog: int = Field(1024, ge=1, description="Connections the kernel queues before the server accepts them (listen backlog).")
+    max_batch_items: int = Field(
+        1_000, ge=1, description="Bodies accepted in one POST /v1/batch; more get 422 (bigger jobs: the `planner batch` command line)."
+    )
+    dask_scheduler: str = Field(
+        "",
+        description="Address of a Dask scheduler (e.g. tcp://scheduler:8786) that runs POST /v1/batch; empty: the solver workers run it.",
+    )
 
     @model_validator(mode="after")
     def _queue_per_worker(self) -> Settings:

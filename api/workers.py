@@ -64,6 +64,7 @@ PRELOAD = [
     "matplotlib.backends.backend_agg",
     "planner.task.plot",
     "planner.task.min_time",
+    "planner.batching",
 ]
 """Imported once by the forkserver, so every worker starts with the peers loaded: a fresh worker's first
 TOPP-RA or plot would otherwise spend most of a second importing toppra or matplotlib (the server process
@@ -162,6 +163,14 @@ def _task_plot(request, fmt: str, time_budget_s: float | None = None) -> bytes:
     return task_plan_figure(request, fmt)
 
 
+def _batch_chunk(kind: str, fields: tuple[str, ...] | None, items: list, time_budget_s: float | None = None):
+    """``planner.batching.run_chunk`` of one chunk of POST /v1/batch [(default id, body), ...], starting no item past
+    the pool's budget [s]; its ChunkOutput (the items as JSON lines)."""
+    from planner.batching import run_chunk
+
+    return run_chunk(kind, fields, items, None if time_budget_s is None else time.time() + time_budget_s)
+
+
 def _sleep(seconds: float, time_budget_s: float | None = None) -> float:
     """A task that only takes time (tests of the deadline machinery)."""
     time.sleep(seconds)
@@ -219,6 +228,7 @@ TASKS: dict[str, Callable[..., Any]] = {
     "task_plan": _task_plan,
     "task_min_time": _task_min_time,
     "task_plot": _task_plot,
+    "batch_chunk": _batch_chunk,
     "sleep": _sleep,
     "budget": _budget,
     "misbehave": _misbehave,

@@ -10,10 +10,11 @@
 ``solve(body) -> Plan`` for a dict body (or a validated problem); ``plan(body) -> dict`` is its JSON.
 One named constructor per family (``four_three_four``, ``cubic_spline``, ``quintic``, ``via_points``: the
 registry ``planner.families.FAMILIES``) takes the same fields as the JSON body. Errors are typed
-(``planner.errors``). Minimum time: ``planner.min_time``.
+(``planner.errors``). Minimum time: ``planner.min_time``. Many bodies on a Dask cluster: ``planner.batch(bodies,
+fields=[...])``, an iterator of items in input order (``planner.batching.run_file`` for JSON-lines files).
 """
 
-from .errors import InfeasibleProblem, InvalidProblem, PlannerError, SolverFailure, SolverTimeout
+from .errors import InfeasibleProblem, InvalidProblem, PlannerError, ShapeNotSupported, SolverFailure, SolverTimeout
 from .families import FAMILIES
 from .families.family import constructor as _constructor
 from .plan import KnotStates, Peaks, Plan, parse_problem, plan, solve, solve_problem
@@ -27,6 +28,15 @@ def task_plan(body):
     from .task import task_plan as plan_task
 
     return plan_task(body)
+
+
+def __getattr__(name: str):
+    """``planner.batch``: ``planner.batching.batch``, imported on first use so ``import planner`` never loads Dask."""
+    if name == "batch":
+        from .batching import batch
+
+        return batch
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 for _name, _family in FAMILIES.items():  # the named constructors: planner.cubic_spline(times, positions, ...) and so on
@@ -45,10 +55,12 @@ __all__ = [
     "PiecewisePolynomial",
     "TimeOutOfRange",
     "task_plan",
+    "batch",
     "FAMILIES",
     "PlannerError",
     "InvalidProblem",
     "InfeasibleProblem",
+    "ShapeNotSupported",
     "SolverFailure",
     "SolverTimeout",
 ]

@@ -3,11 +3,17 @@
     planner problems                                list the worked problems
     planner solve FILE|NAME [--json] [--plot out.png|out.svg] [--jerk]
     planner min-time FILE|NAME [--json] [--plot out.png|out.svg]
+    planner batch IN.jsonl OUT.jsonl [--scheduler tcp://HOST:8786] [--workers N] [--chunk-size K]
+                  [--kind plan|min-time|task-plan] [--fields a,b] [--resume]   many bodies on Dask
     planner serve [--host --port --workers --log-level]   the HTTP service (the console script, ``api.cli``)
 
 FILE is a problem file (``problems/*.json`` format: a ``body`` with ``expected`` values) or a bare request
 body; NAME is a problem of the library. ``solve`` runs the problem's endpoint (a min-time problem prints
 the comparison). Exit codes: 0 success, 1 expected values not reproduced, 2 bad input (message on stderr).
+``batch`` (``planner.batching.run_file``): one body per line of IN (optional ``id``, default the line number),
+one item per line of OUT in input order, a progress bar and the summary on stderr; exit 0 when every item
+ran (some may be errors: the summary counts them), 1 when some could not run (rerun with --resume), 130 on
+Ctrl-C (OUT then ends with its last whole line).
 
 ``python -m planner.cli`` runs the library's commands; the ``planner`` console script is ``api.cli:main``,
 which adds ``serve`` (``planner`` imports nothing web).
@@ -315,6 +321,44 @@ def _task_plan(args) -> int:
     return EXIT_OK if checks_ok else EXIT_EXPECTED
 
 
+def _batch(args) -> int:
+    """planner batch IN OUT: every body of IN planned on Dask into OUT (planner.batching.run_file)."""
+    from .batching import run_file
+
+    if not os.path.isfile(args.input):
+        raise BadInput(f"{args.input}: no such file")
+    if args.scheduler is not None and args.workers is not None:
+        raise BadInput("--workers sizes the local cluster; with --scheduler the cluster's own workers run the batch")
+    try:
+        summary = run_file(
+            args.input,
+            args.output,
+            client=args.scheduler,
+            workers=args.workers,
+            chunk_size=args.chunk_size,
+            kind=args.kind,
+            fields=args.fields,
+            resume=args.resume,
+            progress=not args.no_progress,
+        )
+    except (FileExistsError, OSError) as error:
+        raise BadInput(str(error)) from None
+    print("\n".join(summary.lines()), file=sys.stderr)
+    if summary.interrupted:
+        return 130
+    return EXIT_OK if summary.not_run == 0 else EXIT_EXPECTED
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
 def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argparse.ArgumentParser:
     """The parser of the library's commands (solve, min-time, problems), then each of ``extra_commands``:
     a function that adds its subparser to the given ``add_subparsers()`` object (``api.cli`` adds ``serve``),
@@ -344,6 +388,17 @@ def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argpar
     task.add_argument("--json", action="store_true", help="print the exact API response on one line")
     task.add_argument("--plot", metavar="OUT.png|OUT.svg", help="also write the figure: the path with the robot, the joints, sigma_min(J)")
     task.set_defaults(run=_task_plan)
+    batch = sub.add_parser("batch", help="plan every body of a JSON-lines file on a Dask cluster (local by default)")
+    batch.add_argument("input", metavar="IN.jsonl", help="one request body per line, each with an optional id")
+    batch.add_argument("output", metavar="OUT.jsonl", help="one item per line: {id, status, result | error}, in input order")
+    batch.add_argument("--scheduler", metavar="tcp://HOST:8786", help="a Dask scheduler's address (default: a local cluster)")
+    batch.add_argument("--workers", type=_positive, metavar="N", help="worker processes of the local cluster (default: one per core)")
+    batch.add_argument("--chunk-size", type=_positive, metavar="K", help="items per task (default: sized to ~0.3 s of work)")
+    batch.add_argument("--kind", default="plan", choices=["plan", "min-time", "task-plan"], help="what to run on each body (default plan)")
+    batch.add_argument("--fields", metavar="a,b", help="keep only these top-level response keys, e.g. duration,time_scaling,limits_check,peaks")
+    batch.add_argument("--resume", action="store_true", help="keep OUT and skip the ids it already holds")
+    batch.add_argument("--no-progress", action="store_true", help="no progress bar")
+    batch.set_defaults(run=_batch)
     for add_command in extra_commands:
         add_command(sub)
     return parser

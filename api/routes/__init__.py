@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from api.routes import health, limits, min_time, page, plan, plot, problems, robots, task_plan
+from api.routes import batch, health, limits, min_time, page, plan, plot, problems, robots, task_plan
 
 ROUTERS: list[APIRouter] = [
     health.router,
@@ -15,5 +15,6 @@ ROUTERS: list[APIRouter] = [
     problems.router,
     robots.router,
     task_plan.router,
+    batch.router,
     page.router,
 ]

@@ -1,0 +1,283 @@
+"""planner.batch on a real cluster: a ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1.
+
+Every item is compared with the library call on the same body in this process (``planner.plan`` and its
+typed errors), order and ids are checked item by item, and one worker process is killed by its PID in
+the middle of a batch.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import signal
+import time
+
+import numpy as np
+import orjson
+import pytest
+
+import planner
+import problems
+from planner.batching import SUMMARY_KEYS, ChunkOutput, KindUnavailable, check_request, run_chunk
+from planner.errors import InvalidProblem, PlannerError
+from planner.min_time import min_time
+from planner.task import task_plan_response
+from tests.dask_cluster import running_cluster
+
+distributed = pytest.importorskip("distributed")
+
+WORKED_PLANS = {name: p["body"] for name, p in problems.all_problems().items() if p["endpoint"] == "/v1/plan"}
+SUMMARY_FIELDS = ["duration", "time_scaling", "limits_check", "peaks"]
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with running_cluster(workers=2) as running:
+        yield running
+
+
+@pytest.fixture(scope="module")
+def client(cluster):
+    with distributed.Client(cluster.address, timeout=30) as connected:
+        yield connected
+
+
+def json_of(value):
+    """A response as it reads back from JSON (tuples as lists, the same floats)."""
+    return orjson.loads(orjson.dumps(value))
+
+
+def comparable(result: dict) -> dict:
+    """A plan response without its one measured number (the solver's wall time); every other value must match."""
+    if isinstance(result.get("solver"), dict):
+        result = {**result, "solver": {k: v for k, v in result["solver"].items() if k != "solve_time_s"}}
+    return result
+
+
+def reference(body) -> dict:
+    """What an item of ``body`` must hold: {"status": "ok", "result": planner.plan(body)} or its typed error."""
+    try:
+        return {"status": "ok", "result": json_of(planner.plan(copy.deepcopy(body)))}
+    except PlannerError as error:
+        return {"status": "error", "type": error.kind, "message": error.message}
+
+
+def random_body(rng: np.random.Generator) -> dict:
+    """A random cubic spline (1-3 joints, 2-6 knots) or a rest-to-rest quintic, with limits half the time."""
+    dof = int(rng.integers(1, 4))
+    if rng.random() < 0.5:
+        knots = int(rng.integers(2, 7))
+        times = np.cumsum(rng.uniform(0.2, 2.0, knots)) - 0.2
+        body = {"method": "cubic_spline", "times": times.tolist(), "positions": rng.uniform(-2, 2, (knots, dof)).tolist()}
+    else:
+        body = {
+            "method": "quintic",
+            "times": [0.0, float(rng.uniform(0.5, 3.0))],
+            "start": {"position": rng.uniform(-2, 2, dof).tolist()},
+            "goal": {"position": rng.uniform(-2, 2, dof).tolist()},
+        }
+    body["samples"] = int(rng.integers(2, 12))
+    if rng.random() < 0.5:
+        body["limits"] = {"velocity": float(rng.uniform(0.5, 5)), "acceleration": float(rng.uniform(1, 20))}
+    return body
+
+
+def invalid_body(rng: np.random.Generator, index: int):
+    """One of several bad items: a broken body (typed InvalidProblem from the library), or no body at all."""
+    good = {"method": "cubic_spline", "times": [0, 1, 2], "positions": [0, 1, 0]}
+    choices = [
+        {**good, "times": [0, 2, 1]},  # times not increasing
+        {**good, "positions": [0, 1]},  # count mismatch
+        {**good, "method": "spline_of_dreams"},
+        {**good, "limits": {"velocity": -1}},
+        {"times": [0, 1]},  # no method
+        {**good, "positions": [0, "one", 0]},  # not a number
+        [1, 2, 3],  # not an object
+        {**good, "id": {"nested": True}},  # an id that is neither a string nor an integer
+    ]
+    return copy.deepcopy(choices[index % len(choices)])
+
+
+def mixed_bodies(count: int, seed: int = 17):
+    """(bodies, expected ids): worked problems (~10%), random splines and quintics, 5% invalid; every third body
+    carries an ``id`` of its own (strings and integers)."""
+    rng = np.random.default_rng(seed)
+    worked = list(WORKED_PLANS.values())
+    bodies, ids = [], []
+    for index in range(count):
+        draw = rng.random()
+        if draw < 0.05:
+            body = invalid_body(rng, index)
+        elif draw < 0.15:
+            body = copy.deepcopy(worked[int(rng.integers(len(worked)))])
+        else:
+            body = random_body(rng)
+        identifier = index
+        if isinstance(body, dict) and "id" not in body and index % 3 == 0:
+            identifier = f"item-{index}" if index % 2 else 10_000_000 + index
+            body["id"] = identifier
+        bodies.append(body)
+        ids.append(identifier)
+    return bodies, ids
+
+
+def expected_item(body, identifier, cache: dict) -> dict:
+    if not isinstance(body, dict):
+        return {"status": "error", "type": "invalid_problem"}
+    rest = {key: value for key, value in body.items() if key != "id"}
+    if "id" in body and not isinstance(body["id"], (str, int)):
+        return {"status": "error", "type": "invalid_problem", "loc": ["id"]}
+    key = orjson.dumps(rest, option=orjson.OPT_SORT_KEYS)
+    if key not in cache:
+        cache[key] = reference(rest)
+    return cache[key]
+
+
+def check_items(items: list[dict], bodies: list, ids: list, fields=None) -> dict:
+    """Every item against its reference; the counts by status."""
+    assert [item["id"] for item in items] == ids, "order, or an item lost or duplicated"
+    cache: dict = {}
+    counts = {"ok": 0, "error": 0}
+    for item, body, identifier in zip(items, bodies, ids):
+        expected = expected_item(body, identifier, cache)
+        assert item["status"] == expected["status"], (identifier, item)
+        counts[item["status"]] += 1
+        if expected["status"] == "ok":
+            result = expected["result"]
+            if fields is not None:
+                result = {name: result[name] for name in fields if name in result}
+            assert comparable(item["result"]) == comparable(result), identifier
+        else:
+            error = item["error"]
+            assert error["type"] == expected["type"], (identifier, error)
+            assert error["message"] and error["errors"], error
+            if "message" in expected:
+                assert error["message"] == expected["message"], identifier
+            if "loc" in expected:
+                assert error["errors"][0]["loc"] == expected["loc"], error
+    return counts
+
+
+def test_five_thousand_mixed_bodies_equal_the_library_item_by_item(client):
+    bodies, ids = mixed_bodies(5000)
+    items = list(planner.batch(iter(bodies), client=client))
+    counts = check_items(items, bodies, ids)
+    assert counts["error"] >= 200 and counts["ok"] >= 4500, counts  # ~5% invalid, and nothing else failed
+
+
+def test_summary_fields_keep_only_those_keys(client):
+    """Fields within SUMMARY_KEYS take the path that never samples the trajectory: the same values, the same errors."""
+    fields = sorted(SUMMARY_KEYS)
+    bodies, ids = mixed_bodies(600, seed=3)
+    bodies += [copy.deepcopy(body) for body in WORKED_PLANS.values()]  # robots, position bounds: every worked plan once
+    bodies.append(
+        {"method": "cubic_spline", "times": [0, 1.0003, 2.0047], "positions": [0, 1, 0], "sample_period": 0.01, "duration_rounding": "up_to_period"}
+    )
+    ids += list(range(600, len(bodies)))
+    items = list(planner.batch(bodies, client=cluster_address(client), chunk_size=37, fields=fields))
+    check_items(items, bodies, ids, fields=fields)
+    ok = [item["result"] for item in items if item["status"] == "ok"]
+    assert all(set(SUMMARY_FIELDS) <= set(result) <= set(fields) for result in ok)
+    assert any("position_extremes" in result for result in ok) and any("duration_rounding" in result for result in ok)
+
+
+def cluster_address(client) -> str:
+    return client.scheduler.address
+
+
+def test_min_time_and_task_plan_kinds(client):
+    body = {**problems.body("min-time-seed-001"), "methods": ["uniform_scaling", "toppra"]}
+    (item,) = planner.batch([body], client=client, kind="min-time", fields=["planned_duration", "baseline", "methods", "fastest"])
+    assert item["status"] == "ok", item
+    local = json_of(min_time(copy.deepcopy(body)))
+    assert item["result"]["planned_duration"] == local["planned_duration"]
+    assert item["result"]["baseline"] == local["baseline"]
+    assert item["result"]["fastest"] == local["fastest"]
+    for name in body["methods"]:  # the same numbers; only the solve times differ between runs
+        remote, here = item["result"]["methods"][name], local["methods"][name]
+        assert {k: v for k, v in remote.items() if k != "solve_time_s"} == {k: v for k, v in here.items() if k != "solve_time_s"}
+
+    task_body = problems.body("seed-002-rpr-task-line")
+    bad_task = {**task_body, "robot": "no-such-robot"}
+    first, second = planner.batch([task_body, bad_task], client=client, kind="task-plan", fields=["duration", "task_error", "limits_check"])
+    local = json_of(task_plan_response(copy.deepcopy(task_body)))
+    assert first["status"] == "ok" and first["result"] == {k: local[k] for k in ("duration", "task_error", "limits_check")}
+    assert second["status"] == "error" and second["error"]["type"] == "invalid_problem", second
+
+
+def test_a_worker_killed_by_pid_mid_batch_loses_no_item(client, cluster):
+    rng = np.random.default_rng(5)
+    bodies = [random_body(rng) for _ in range(3000)]
+    ids = list(range(len(bodies)))
+    before = cluster.worker_pids(client)
+    assert len(before) == 2
+    victim = next(iter(before.values()))
+    items = []
+    for item in planner.batch(bodies, client=client, chunk_size=40, fields=SUMMARY_FIELDS):
+        items.append(item)
+        if len(items) == 400:  # chunks are queued on both workers: the victim holds some of them
+            os.kill(victim, signal.SIGKILL)
+    check_items(items, bodies, ids, fields=SUMMARY_FIELDS)
+    assert all(item["status"] == "ok" for item in items), "a rescheduled chunk must run, not come back not_run"
+    with pytest.raises(ProcessLookupError):
+        os.kill(victim, 0)
+    client.wait_for_workers(2, timeout=60)  # the nanny restarted the worker process: a new PID
+    after = cluster.worker_pids(client)
+    assert victim not in after.values() and len(after) == 2, (before, after)
+    assert f"Worker process {victim} was killed by signal 9" in cluster.logs()  # the nanny saw its worker die
+
+
+def test_bad_kind_fields_and_chunk_size_are_typed_errors_before_anything_runs():
+    with pytest.raises(KindUnavailable) as raised:
+        planner.batch([], kind="plot")
+    assert raised.value.errors[0]["loc"] == ("kind",) and "'plan', 'min-time', 'task-plan'" in raised.value.message
+    with pytest.raises(InvalidProblem) as raised:
+        planner.batch([], fields=["duration", "sampels"])
+    assert raised.value.errors[0]["loc"] == ("fields",) and "'sampels'" in raised.value.message
+    with pytest.raises(InvalidProblem, match="non-empty"):
+        check_request("plan", [])
+    with pytest.raises(InvalidProblem, match="chunk_size"):
+        planner.batch([], chunk_size=0)
+    assert check_request("min-time", "fastest, baseline,fastest") == ("fastest", "baseline")
+    assert check_request("task-plan", None) is None
+
+
+def test_response_keys_cover_every_worked_problem():
+    """fields may name every top-level key the worked problems' responses have."""
+    from planner.batching import RESPONSE_KEYS
+
+    kinds = {"/v1/plan": "plan", "/v1/min-time": "min-time", "/v1/task-plan": "task-plan"}
+    for problem in problems.all_problems().values():
+        if problem["endpoint"] == "/v1/plan":
+            keys = set(planner.plan(problem["body"]))
+        elif problem["endpoint"] == "/v1/min-time":
+            keys = set(min_time(problem["body"]))
+        else:
+            continue  # task plans: the Panda ones take seconds; seed-002's keys are checked below
+        assert keys <= RESPONSE_KEYS[kinds[problem["endpoint"]]], (problem["name"], keys - RESPONSE_KEYS[kinds[problem["endpoint"]]])
+    assert set(task_plan_response(problems.body("seed-002-rpr-task-line"))) <= RESPONSE_KEYS["task-plan"]
+
+
+def test_run_chunk_in_process_lines_and_statuses():
+    """The chunk call the service runs on its own solver pool: JSON lines in order, counts, a deadline."""
+    body = {"method": "cubic_spline", "times": [0, 1, 2], "positions": [0, 1, 0], "limits": {"velocity": 1}}
+    items = [(0, body), (1, b'{"id": "b", "method": "cubic_spline", "times": [0, 1], "positions": [0, 2]}'), (2, b"{not json"), (3, {"method": "x"})]
+    output = run_chunk("plan", ("duration", "time_scaling"), items)
+    assert isinstance(output, ChunkOutput) and output.count == 4 and output.statuses == {"ok": 2, "error": 2}
+    lines = [orjson.loads(line) for line in output.lines.splitlines()]
+    assert [line["id"] for line in lines] == [0, "b", 2, 3]
+    assert lines[0]["result"] == {k: json_of(planner.plan(body))[k] for k in ("duration", "time_scaling")}
+    assert lines[1]["result"] == {"duration": 1.0, "time_scaling": None}
+    assert lines[2]["error"]["type"] == "invalid_json" and lines[3]["error"]["type"] == "invalid_problem"
+    assert output.nbytes == len(output.lines) and output.error_types == {"invalid_json": 1, "invalid_problem": 1}
+    late = run_chunk("plan", None, items[:2], deadline=time.time() - 1)
+    assert [orjson.loads(line)["error"]["type"] for line in late.lines.splitlines()] == ["not_run", "not_run"]
+
+
+def test_workers_run_one_blas_thread(client):
+    from planner.batching import prepare_process
+
+    reported = client.run(prepare_process)
+    assert len(reported) == 2
+    for threads in reported.values():
+        assert threads and all(count == 1 for count in threads.values()), threads
