@@ -29,9 +29,11 @@ would carry the joint past the goal: the motion overshoots and returns, its velo
 as vp falls, so that is the minimum.
 
 Exactly a given duration (time synchronization): a change to a cruise velocity vc, a cruise, a change to v1, vc
-in [-V, V] forward or backward (profile_with_duration). Durations no such profile takes raise
-planner.errors.ShapeNotSupported (another shape, e.g. lower accelerations, may take them), never InfeasibleProblem;
-only a duration below the minimum is infeasible.
+in [-V, V] forward or backward (profile_with_duration). A duration no such profile takes (about 1-2% of random
+exact durations with boundary velocities) is asked of Ruckig (minimum_duration, one joint: its shapes include lower
+acceleration peaks), whose profile is checked, not trusted (_ruckig_profile: duration, goal state, limits by the exact
+phase values), and its end state polished to rounding; when Ruckig does not take it either, planner.errors.ShapeNotSupported
+names the nearest durations built, never InfeasibleProblem; only a duration below the minimum is infeasible.
 Units: the joint's (positions in units, times in s).
 """
 
@@ -62,7 +64,8 @@ class Phases:
     """A double-S profile of one joint, from t = 0.
 
     durations (7,) [s] of: jerk +, constant acceleration, jerk -, cruise, jerk -, constant deceleration, jerk +
-    (some possibly 0; for a profile of `profile_with_duration` the signs of `jerks` say each change's direction);
+    (some possibly 0; for a profile of `profile_with_duration` the signs of `jerks` say each change's direction; a profile
+    taken from Ruckig, _ruckig_profile, keeps its 7 constant-jerk phases instead, each with a jerk in [-J, J]);
     jerks (7,) [units/s^3] the constant jerk of each phase; start_position [units], start_velocity [units/s],
     start_acceleration [units/s^2]."""
 
@@ -137,9 +140,15 @@ class Phases:
 
     @property
     def peak_velocity(self) -> float:
-        """The signed velocity of largest magnitude reached [units/s] (velocity extremes lie at breaks)."""
-        velocities = self._states[:, 1]
-        return float(velocities[np.argmax(np.abs(velocities))])
+        """The signed velocity of largest magnitude reached [units/s]: at a break, or inside a phase whose acceleration
+        crosses 0 (a + jerk tau = 0: v - a^2 / (2 jerk); only in the shapes taken from Ruckig, _ruckig_profile)."""
+        velocities = [state[1] for state in self._state_list]
+        for (_, v, a), tau, jerk in zip(
+            self._state_list, np.asarray(self.durations, dtype=float).tolist(), np.asarray(self.jerks, dtype=float).tolist()
+        ):
+            if jerk != 0.0 and 0.0 < -a / jerk < tau:
+                velocities.append(v - a * a / (2.0 * jerk))
+        return float(max(velocities, key=abs))
 
     @property
     def peak_acceleration(self) -> float:
@@ -410,7 +419,8 @@ def profile_with_duration(
     dq = 0 rest to rest: standing still for `duration`; boundary velocities: every duration down to vc's lower end
     of the connected range where the changes alone do not pass the goal (found on a 1% geometric grid of vc), and
     beyond it a cruise at any vc in [-V, V], backward included (_any_cruise); a duration no such profile takes
-    raises ShapeNotSupported naming the nearest durations built. dq = 0 with v0 != v1 likewise.
+    is Ruckig's checked profile (_ruckig_profile), or when Ruckig does not take it either raises ShapeNotSupported naming the
+    nearest durations built and Ruckig's duration. dq = 0 with v0 != v1 likewise.
     A duration below the minimum raises InfeasibleProblem naming the limit that would be needed."""
     sign, height, u0, u1, v0, v1 = _orient(
         start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit
@@ -475,8 +485,8 @@ def _any_cruise(duration, minimum, sign, height, u0, u1, v0, v1, V, A, J, start_
     """A change u0 -> vc, a cruise at vc, a change vc -> u1 taking exactly `duration`, vc anywhere in [-V, V] (not 0): forward or
     backward (against the motion), with a cruise of (height - D(vc))/vc >= 0. Its duration
     T(|vc - u0|) + T(|u1 - vc|) + (height - D(vc))/vc grows without bound as vc -> 0 on the side where the cruise is positive,
-    so long durations are always built; a duration between this shape's ranges raises ShapeNotSupported (the motion may exist
-    with another shape: lower accelerations or an asymmetric change), naming the nearest durations it builds. The ranges are
+    so long durations are always built; a duration between this shape's ranges is Ruckig's checked profile (_ruckig_profile), or
+    when Ruckig does not take it either raises ShapeNotSupported naming the nearest durations it builds. The ranges are
     found on a scan of vc (_cruise_grid, each side; the edges where the cruise vanishes by brentq), the root by brentq."""
 
     def excess(vc: float) -> float:
@@ -518,12 +528,116 @@ def _any_cruise(duration, minimum, sign, height, u0, u1, v0, v1, V, A, J, start_
                     below = max(below, t)
                 else:
                     above = min(above, t)
+    goal_position = float(start_position) + sign * height
+    profile, ruckig_duration = _ruckig_profile(float(start_position), goal_position, v0, v1, V, A, J, duration)
+    if profile is not None:
+        return profile
     nearest = " and ".join(f"{t:.9g} s" for t in (below, above) if math.isfinite(t))
+    ruckig_says = f"it gives {ruckig_duration:.9g} s instead" if ruckig_duration is not None else "it finds no profile"
     raise ShapeNotSupported(
-        f"duration {duration:.9g} s: with start_velocity {v0:.6g} and goal_velocity {v1:.6g} no double-S profile built here (change, "
-        f"cruise at one velocity, change) takes exactly that long (minimum {minimum:.9g} s; nearest durations built: {nearest or 'none'}); "
-        "the motion may exist with another shape: give a duration nearer one of those, other boundary velocities, or synchronization "
-        "'none'",
+        f"duration {duration:.9g} s: with start_velocity {v0:.6g} and goal_velocity {v1:.6g} no jerk-limited profile within these "
+        f"limits takes exactly that long, neither with the shapes built here (change, cruise at one velocity, change) nor per Ruckig's "
+        f"calculation too ({ruckig_says}); minimum {minimum:.9g} s, nearest durations built: {nearest or 'none'}; give a duration "
+        "nearer one of those, other boundary velocities, or synchronization 'none'",
         loc=("duration",),
-        details={"nearest_durations": [t for t in (below, above) if math.isfinite(t)]},
+        details={"nearest_durations": [t for t in (below, above) if math.isfinite(t)], "ruckig_duration": ruckig_duration},
     )
+
+
+CHECK_ROUNDING = 1e-12
+"""Relative allowance of the check of a profile taken from Ruckig: its duration, and |v| <= V, |a| <= A, |j| <= J by the exact
+phase values."""
+
+END_TOLERANCE = 1e-9
+"""A profile taken from Ruckig must reach the goal position (of the move's position scale) and velocity (of V), and zero
+acceleration (of A), to this before the end state is polished (_polish) to rounding."""
+
+
+def _integrate(durations, jerks, start_position: float, start_velocity: float):
+    """End (position, velocity, acceleration) of constant-jerk phases from zero acceleration (complex durations allowed)."""
+    q, v, a = start_position, start_velocity, 0.0
+    for tau, jerk in zip(durations, jerks):
+        q, v, a = q + tau * (v + tau * (a / 2.0 + tau * jerk / 6.0)), v + tau * (a + tau * jerk / 2.0), a + tau * jerk
+    return q, v, a
+
+
+def _polish(durations: list[float], jerks: list[float], start_position, goal_position, v0, v1, duration, V, A) -> list[float] | None:
+    """Phase durations (7,) [s] changed by the least norm (Newton, complex-step Jacobian, exact for these polynomials) so that
+    they sum to `duration` and end exactly at (goal_position, v1, 0); the phases of zero length stay 0. None if that fails."""
+    active = [i for i, tau in enumerate(durations) if tau > 0.0]
+    scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), 1e-300)
+    weights = np.array([1.0 / duration, 1.0 / scale, 1.0 / V, 1.0 / A])
+    taus = list(durations)
+
+    def residual(values) -> np.ndarray:
+        q, v, a = _integrate(values, jerks, start_position, v0)
+        return np.array([sum(values) - duration, q - goal_position, v - v1, a]) * weights
+
+    best, best_error = list(taus), float(np.max(np.abs(residual(taus))))
+    for _ in range(6):
+        r = residual(taus)
+        error = float(np.max(np.abs(r)))
+        if error < best_error:
+            best, best_error = list(taus), error
+        if error <= 1e-15:
+            break
+        jacobian = np.empty((4, len(active)))
+        for column, i in enumerate(active):
+            step = 1e-30 * max(taus[i], 1e-300)
+            shifted = [complex(t) for t in taus]
+            shifted[i] += 1j * step
+            q, v, a = _integrate(shifted, jerks, start_position, v0)
+            jacobian[:, column] = np.array([(sum(shifted) - duration).imag, q.imag, v.imag, a.imag]) * weights / step
+        change = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
+        for column, i in enumerate(active):
+            taus[i] += float(change[column])
+        if min(taus[i] for i in active) < 0.0:
+            return None
+    return best if best_error < float(np.max(np.abs(residual(taus)))) else taus
+
+
+def _ruckig_profile(start_position, goal_position, v0, v1, V, A, J, duration) -> tuple[Phases | None, float | None]:
+    """A profile of exactly `duration` [s] from Ruckig (ruckig.Ruckig with minimum_duration, one joint), for durations the shapes
+    built here miss (Ruckig's include lower acceleration peaks): (checked Phases or None, Ruckig's duration or None).
+
+    Checked, not trusted: the duration to CHECK_ROUNDING relative, the goal state to END_TOLERANCE (then polished to rounding,
+    _polish), |v| <= V (breaks and interior extremes), |a| <= A, |j| <= J by the phase values to CHECK_ROUNDING relative;
+    a profile that fails any of them is None."""
+    import ruckig
+
+    generator, parameters, trajectory = ruckig.Ruckig(1), ruckig.InputParameter(1), ruckig.Trajectory(1)
+    parameters.current_position, parameters.current_velocity, parameters.current_acceleration = [start_position], [v0], [0.0]
+    parameters.target_position, parameters.target_velocity, parameters.target_acceleration = [goal_position], [v1], [0.0]
+    parameters.max_velocity, parameters.max_acceleration, parameters.max_jerk = [V], [A], [J]
+    parameters.minimum_duration = duration
+    try:
+        result = generator.calculate(parameters, trajectory)
+    except RuntimeError:
+        return None, None
+    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        return None, None
+    found = float(trajectory.duration)
+    profile = trajectory.profiles[0][0]
+    if abs(found - duration) > CHECK_ROUNDING * duration or profile.brake.duration > 0.0:
+        return None, found
+    durations, jerks = [float(t) for t in profile.t], [float(j) for j in profile.j]
+    if min(durations) < 0.0 or max(abs(j) for j in jerks) > J * (1.0 + CHECK_ROUNDING):
+        return None, found
+    scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), 1e-300)
+    q, v, a = _integrate(durations, jerks, start_position, v0)
+    if abs(q - goal_position) > END_TOLERANCE * scale or abs(v - v1) > END_TOLERANCE * V or abs(a) > END_TOLERANCE * A:
+        return None, found
+    polished = _polish(durations, jerks, start_position, goal_position, v0, v1, duration, V, A)
+    if polished is None:
+        return None, found
+    phases = Phases(durations=np.array(polished), jerks=np.array(jerks), start_position=start_position, start_velocity=v0)
+    q, v, a = phases._state_list[-1]
+    ok = (
+        abs(phases.duration() - duration) <= CHECK_ROUNDING * duration
+        and abs(q - goal_position) <= END_TOLERANCE * scale
+        and abs(v - v1) <= END_TOLERANCE * V
+        and abs(a) <= END_TOLERANCE * A
+        and abs(phases.peak_velocity) <= V * (1.0 + CHECK_ROUNDING)
+        and abs(phases.peak_acceleration) <= A * (1.0 + CHECK_ROUNDING)
+    )
+    return (phases, found) if ok else (None, found)

@@ -64,9 +64,36 @@ def test_bad_bodies_get_422_naming_the_field(client):
     assert response.status_code == 422 and "limits.acceleration and limits.jerk" in response.json()["detail"][0]["msg"]
 
 
-def test_a_duration_no_built_shape_takes_is_a_422_saying_so_not_infeasible(client):
-    # Ruckig takes exactly this duration (tests/planner/profiles/test_double_s.py): the motion exists, the shapes built here
-    # (change, cruise, change) do not take it, so the answer is shape_not_supported with what to change, never "infeasible"
+def test_a_duration_no_jerk_limited_profile_takes_is_a_422_saying_so_not_infeasible(client):
+    # neither the shapes built here nor Ruckig take 1.7 x this move's minimum (tests/planner/profiles/test_double_s.py): the
+    # answer is shape_not_supported with what to change and Ruckig's duration, never "infeasible"
+    case = (
+        2.7249080211998544,
+        1.7792766628105827,
+        -2.104125065210242,
+        -1.6832513741056947,
+        2.203815676171384,
+        4.898309055123789,
+        7.542297467830375,
+    )
+    body = {
+        "method": "double_s",
+        "positions": [[case[0]], [case[1]]],
+        "start_velocity": [case[2]],
+        "end_velocity": [case[3]],
+        "limits": {"velocity": case[4], "acceleration": case[5], "jerk": case[6]},
+    }
+    minimum = planner.solve(body).duration
+    response = client.post("/v1/plan", json={**body, "duration": 1.7 * minimum})
+    assert response.status_code == 422
+    detail = response.json()["detail"][0]
+    assert detail["type"] == "shape_not_supported"
+    assert "duration" in detail["msg"] and "per Ruckig's calculation too" in detail["msg"] and "give a duration nearer" in detail["msg"]
+    assert "infeasible" not in detail["type"]
+
+
+def test_a_duration_only_lower_acceleration_plateaus_take_is_planned(client):
+    # Ruckig takes exactly 1.2 x this move's minimum with lower acceleration plateaus; the planner builds it too
     case = (
         -2.5193487742278236,
         -1.2441214050563982,
@@ -85,11 +112,8 @@ def test_a_duration_no_built_shape_takes_is_a_422_saying_so_not_infeasible(clien
     }
     minimum = planner.solve(body).duration
     response = client.post("/v1/plan", json={**body, "duration": 1.2 * minimum})
-    assert response.status_code == 422
-    detail = response.json()["detail"][0]
-    assert detail["type"] == "shape_not_supported"
-    assert "duration" in detail["msg"] and "no double-S profile built here" in detail["msg"] and "give a duration nearer" in detail["msg"]
-    assert "infeasible" not in detail["type"]
+    assert response.status_code == 200
+    assert planner.solve({**body, "duration": 1.2 * minimum}).duration == pytest.approx(1.2 * minimum, rel=1e-12)
 
 
 def test_shape_not_supported_maps_to_422():

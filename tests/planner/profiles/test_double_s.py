@@ -7,6 +7,7 @@ import pytest
 import ruckig
 
 from planner.errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
+from planner.profiles import double_s
 from planner.profiles.double_s import Phases, minimum_time_profile, profile_with_duration
 
 
@@ -265,14 +266,7 @@ def test_profile_with_duration_rest_to_rest_from_minimum_to_five_times():
 def ruckig_duration_at_least(case, duration):
     """Ruckig's duration with minimum_duration set (its synchronization step): `duration` exactly when a profile of that
     duration exists within the limits, else longer (a blocked interval)."""
-    start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit = case
-    generator, parameters, trajectory = ruckig.Ruckig(1), ruckig.InputParameter(1), ruckig.Trajectory(1)
-    parameters.current_position, parameters.current_velocity, parameters.current_acceleration = [start_position], [start_velocity], [0.0]
-    parameters.target_position, parameters.target_velocity, parameters.target_acceleration = [goal_position], [goal_velocity], [0.0]
-    parameters.max_velocity, parameters.max_acceleration, parameters.max_jerk = [velocity_limit], [acceleration_limit], [jerk_limit]
-    parameters.minimum_duration = duration
-    assert generator.calculate(parameters, trajectory) in (ruckig.Result.Working, ruckig.Result.Finished)
-    return trajectory.duration
+    return ruckig_at_least(case, duration).duration
 
 
 def test_profile_with_duration_with_boundary_velocities():
@@ -299,22 +293,135 @@ def test_profile_with_duration_with_boundary_velocities():
     assert built >= 1350 and unsupported <= 100
 
 
-def test_unsupported_duration_is_not_called_infeasible():
-    # Ruckig takes exactly this duration (with lower acceleration plateaus): the motion exists, this planner's shape does not
-    case = (
-        -2.5193487742278236,
-        -1.2441214050563982,
-        -0.31139712075908976,
-        1.8143297707192976,
-        3.0375443832603053,
-        6.144488351212161,
-        4.94391453961934,
-    )
+LOWER_PLATEAU_CASE = (
+    -2.5193487742278236,
+    -1.2441214050563982,
+    -0.31139712075908976,
+    1.8143297707192976,
+    3.0375443832603053,
+    6.144488351212161,
+    4.94391453961934,
+)
+"""1.2 x its minimum duration is no change-cruise-change profile (full plateaus, cruise at one velocity); Ruckig takes it with
+acceleration peaks below the limit (2.16 and 2.43 of 6.14)."""
+
+REFUSED_CASE = (
+    2.7249080211998544,
+    1.7792766628105827,
+    -2.104125065210242,
+    -1.6832513741056947,
+    2.203815676171384,
+    4.898309055123789,
+    7.542297467830375,
+)
+"""1.7 x its minimum duration no jerk-limited profile takes (Ruckig's next is about 2.54 s)."""
+
+
+def ruckig_at_least(case, duration):
+    """Ruckig's Trajectory with minimum_duration = duration (one joint, zero boundary accelerations)."""
+    start_position, goal_position, start_velocity, goal_velocity, velocity_limit, acceleration_limit, jerk_limit = case
+    generator, parameters, trajectory = ruckig.Ruckig(1), ruckig.InputParameter(1), ruckig.Trajectory(1)
+    parameters.current_position, parameters.current_velocity, parameters.current_acceleration = [start_position], [start_velocity], [0.0]
+    parameters.target_position, parameters.target_velocity, parameters.target_acceleration = [goal_position], [goal_velocity], [0.0]
+    parameters.max_velocity, parameters.max_acceleration, parameters.max_jerk = [velocity_limit], [acceleration_limit], [jerk_limit]
+    parameters.minimum_duration = duration
+    assert generator.calculate(parameters, trajectory) in (ruckig.Result.Working, ruckig.Result.Finished)
+    return trajectory
+
+
+def path_errors_against(trajectory, profile, case, samples=50):
+    """(position error of the case's position scale, velocity error of V) against Ruckig's at_time at `samples` instants."""
+    times = np.linspace(0.0, trajectory.duration, samples)
+    reference = np.array([[state[0] for state in trajectory.at_time(t)[:2]] for t in times])
+    position, velocity, _ = profile.states_at(times)
+    position_scale = max(abs(case[0]), abs(case[1]), abs(case[1] - case[0]))
+    return float(np.max(np.abs(position - reference[:, 0]))) / position_scale, float(np.max(np.abs(velocity - reference[:, 1]))) / case[4]
+
+
+def test_duration_with_lower_acceleration_plateaus_is_built_as_ruckig_takes_it():
+    case = LOWER_PLATEAU_CASE
     duration = 1.2 * minimum_time_profile(*case).duration()
-    assert ruckig_duration_at_least(case, duration) == pytest.approx(duration, rel=1e-9)
-    with pytest.raises(ShapeNotSupported, match="no double-S profile built here") as error:
+    trajectory = ruckig_at_least(case, duration)
+    assert trajectory.duration == pytest.approx(duration, rel=1e-12)
+    profile = profile_with_duration(*case, duration)
+    assert_sound(profile, case, duration=duration)
+    assert max(path_errors_against(trajectory, profile, case)) <= 1e-12
+    # not a full-plateau shape: the acceleration peaks stay below the limit
+    assert 0.2 * case[5] < abs(profile.peak_acceleration) < 0.5 * case[5]
+
+
+def test_duration_ruckig_refuses_too_is_shape_not_supported_naming_both():
+    case = REFUSED_CASE
+    duration = 1.7 * minimum_time_profile(*case).duration()
+    ruckig_duration = ruckig_at_least(case, duration).duration
+    assert ruckig_duration > duration * (1 + 1e-3)
+    with pytest.raises(ShapeNotSupported, match="per Ruckig's calculation too") as error:
         profile_with_duration(*case, duration)
     assert not isinstance(error.value, InfeasibleProblem) and error.value.kind == "shape_not_supported"
+    details = error.value.errors[0]
+    assert details["loc"] == ("duration",) and details["ruckig_duration"] == pytest.approx(ruckig_duration, rel=1e-12)
+    assert f"it gives {ruckig_duration:.9g} s instead" in error.value.message
+    for t in details["nearest_durations"]:  # the durations it names are built
+        assert_sound(profile_with_duration(*case, t), case, duration=t)
+    assert max(details["nearest_durations"]) == pytest.approx(ruckig_duration, rel=1e-9)  # the blocked interval's end agrees
+
+
+def exact_duration_case(rng, index):
+    case = random_case(rng, boundary_velocities=True)
+    if index % 3 == 0:  # short moves: overshoots, backward cruises
+        case = (case[0], case[0] + float(rng.uniform(-0.2, 0.2)), *case[2:])
+    return case, minimum_time_profile(*case).duration() * float(rng.uniform(1.0, 3.0))
+
+
+def same_phases(profile, trajectory) -> bool:
+    """Whether the profile has Ruckig's phases (durations to 1e-9 of the duration, the same jerks): then one motion."""
+    phases = trajectory.profiles[0][0]
+    return bool(
+        np.allclose(profile.durations, phases.t, rtol=0.0, atol=1e-9 * trajectory.duration) and np.allclose(profile.jerks, phases.j, rtol=1e-12)
+    )
+
+
+def test_exact_durations_ruckig_takes_are_built_on_random_cases(monkeypatch):
+    """Every exact duration Ruckig takes (to 1e-9) is built with that duration, ending at the goal within the limits;
+    ShapeNotSupported only where Ruckig's duration differs. Profiles with Ruckig's phases (all those taken from its shapes)
+    match its at_time at 50 instants to 1e-8; the others (another motion of the same duration) only in duration, end, limits."""
+    taken = []
+    original = double_s._ruckig_profile
+
+    def recording(*arguments):
+        profile, found = original(*arguments)
+        taken.append(profile)
+        return profile, found
+
+    monkeypatch.setattr(double_s, "_ruckig_profile", recording)
+    rng = np.random.default_rng(1616)
+    refused = compared = 0
+    worst = [0.0, 0.0]  # position, velocity errors of the profiles taken from Ruckig
+    for index in range(2400):
+        case, duration = exact_duration_case(rng, index)
+        trajectory = ruckig_at_least(case, duration)
+        ruckig_takes = abs(trajectory.duration - duration) <= 1e-9 * duration
+        try:
+            profile = profile_with_duration(*case, duration)
+        except ShapeNotSupported as error:
+            assert not ruckig_takes, (case, duration)
+            assert error.errors[0]["ruckig_duration"] == pytest.approx(trajectory.duration, rel=1e-12)
+            refused += 1
+            continue
+        assert_sound(profile, case, duration=duration)
+        from_ruckig = bool(taken) and taken[-1] is profile
+        if from_ruckig:
+            assert same_phases(profile, trajectory)
+        if same_phases(profile, trajectory):
+            position_error, velocity_error = path_errors_against(trajectory, profile, case)
+            assert position_error <= 1e-8 and velocity_error <= 1e-8, (case, duration, position_error, velocity_error)
+            compared += 1
+            if from_ruckig:
+                worst = [max(worst[0], position_error), max(worst[1], velocity_error)]
+    built_from_ruckig = sum(profile is not None for profile in taken)
+    # the seed's figures: of 2400 cases 39 no jerk-limited profile takes, 15 only Ruckig's shapes (lower plateaus) take (54 refused before)
+    assert (refused, built_from_ruckig) == (39, 15) and len(taken) == refused + built_from_ruckig
+    assert compared == 2360 and max(worst) <= 1e-12  # Ruckig's own phases, polished: its at_time to rounding
 
 
 def test_long_durations_cruise_backward_when_a_stop_passes_the_goal():
@@ -383,21 +490,13 @@ def test_too_short_duration_with_boundary_velocities_names_acceleration_and_jerk
 
 
 def test_time_synchronization_steps_past_a_duration_no_shape_takes():
-    # joint 0 cannot take 1.2 x its minimum with the shapes built here (test above); joint 1 (rest to rest, no cruise, no
+    # joint 0 cannot take 1.7 x its minimum, per Ruckig too (test above); joint 1 (rest to rest, no cruise, no
     # constant acceleration: T = 4 (dq / (2 J))^(1/3)) is made exactly that slow: the common duration moves to the first
     # one both joints take, never an "infeasible" answer
     import planner
 
-    case = (
-        -2.5193487742278236,
-        -1.2441214050563982,
-        -0.31139712075908976,
-        1.8143297707192976,
-        3.0375443832603053,
-        6.144488351212161,
-        4.94391453961934,
-    )
-    slowest = 1.2 * minimum_time_profile(*case).duration()
+    case = REFUSED_CASE
+    slowest = 1.7 * minimum_time_profile(*case).duration()
     jerk = 0.5 * (4.0 / slowest) ** 3
     assert minimum_time_profile(0.0, 1.0, 0.0, 0.0, 100.0, 100.0, jerk).duration() == pytest.approx(slowest, rel=1e-12)
     with pytest.raises(ShapeNotSupported):
@@ -417,3 +516,37 @@ def test_time_synchronization_steps_past_a_duration_no_shape_takes():
     assert end == pytest.approx([case[1], 1.0], abs=1e-12)
     assert plan.trajectory(plan.trajectory.end_time, nu=1) == pytest.approx([case[3], 0.0], abs=1e-12)
     assert plan.limits_check.satisfied
+
+
+def test_time_synchronization_builds_a_joint_only_ruckigs_shapes_take(monkeypatch):
+    # 3 joints with boundary velocities: joint 1 (rest to rest, T = 4 (dq / (2 J))^(1/3)) is the slowest, at 1.2 x joint 0's
+    # minimum, which joint 0 takes only with lower acceleration plateaus; all end together at that duration
+    import planner
+
+    case = LOWER_PLATEAU_CASE
+    slowest = 1.2 * minimum_time_profile(*case).duration()
+    jerk = 0.5 * (4.0 / slowest) ** 3
+    third = (0.5, -0.3, 0.4, -0.2, 2.0, 3.0, 20.0)
+    assert minimum_time_profile(*third).duration() < slowest
+    body = {
+        "method": "double_s",
+        "positions": [[case[0], 0.0, third[0]], [case[1], 1.0, third[1]]],
+        "start_velocity": [case[2], 0.0, third[2]],
+        "end_velocity": [case[3], 0.0, third[3]],
+        "limits": {"velocity": [case[4], 100.0, third[4]], "acceleration": [case[5], 100.0, third[5]], "jerk": [case[6], jerk, third[6]]},
+    }
+    plan = planner.solve(body)
+    assert plan.duration == pytest.approx(slowest, rel=1e-12)
+    trajectory = ruckig_at_least(case, plan.duration)
+    times = np.linspace(0.0, plan.duration, 50)
+    reference = np.array([[state[0] for state in trajectory.at_time(t)[:2]] for t in times])
+    position = np.array([plan.trajectory(t)[0] for t in times])
+    velocity = np.array([plan.trajectory(t, nu=1)[0] for t in times])
+    assert np.max(np.abs(position - reference[:, 0])) <= 1e-9 and np.max(np.abs(velocity - reference[:, 1])) <= 1e-9
+    end = plan.trajectory(plan.trajectory.end_time)
+    assert end == pytest.approx([case[1], 1.0, third[1]], abs=1e-12)
+    assert plan.trajectory(plan.trajectory.end_time, nu=1) == pytest.approx([case[3], 0.0, third[3]], abs=1e-12)
+    assert plan.limits_check.satisfied
+    # without Ruckig's shapes joint 0 blocks that duration: the common duration moves past it
+    monkeypatch.setattr(double_s, "_ruckig_profile", lambda *arguments: (None, None))
+    assert planner.solve(body).duration > slowest * (1 + 1e-9)
