@@ -9,25 +9,17 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import orjson
 from fastapi.responses import JSONResponse
+
+from planner.contract import orjson_default
 
 _OPTIONS = orjson.OPT_SERIALIZE_NUMPY
 
 
-def _fallback(value: Any) -> Any:
-    """What orjson cannot take directly: non-contiguous arrays (coefficient slices), numpy scalars, tuples."""
-    if isinstance(value, np.ndarray):
-        return np.ascontiguousarray(value)
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"cannot serialize {type(value).__name__}")
-
-
 def dumps(content: Any) -> bytes:
     """JSON bytes of a response dict holding numpy arrays (float values identical to ``json.dumps``)."""
-    return orjson.dumps(content, default=_fallback, option=_OPTIONS)
+    return orjson.dumps(content, default=orjson_default, option=_OPTIONS)
 
 
 class NumpyJSONResponse(JSONResponse):

@@ -52,6 +52,7 @@ from typing import Any
 
 import orjson
 
+from .contract import orjson_default
 from .errors import InvalidProblem, PlannerError, SolverTimeout
 from .messages import bounded_text
 
@@ -277,20 +278,9 @@ def not_run_item(default: Any, body: Any, reason: str) -> dict:
     }
 
 
-def _numpy_default(value: Any) -> Any:
-    """What orjson does not take directly: non-contiguous arrays (coefficient slices), numpy scalars."""
-    import numpy as np
-
-    if isinstance(value, np.ndarray):
-        return np.ascontiguousarray(value)
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"cannot serialize {type(value).__name__}")
-
-
 def encode(item: dict) -> bytes:
     """One item as a JSON line (orjson, numpy arrays written directly), newline included."""
-    return orjson.dumps(item, default=_numpy_default, option=orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE)
+    return orjson.dumps(item, default=orjson_default, option=orjson.OPT_SERIALIZE_NUMPY | orjson.OPT_APPEND_NEWLINE)
 
 
 def _encode_safely(identifier: Any, default: Any, item: dict) -> tuple[bytes, str, str | None]:

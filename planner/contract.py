@@ -22,6 +22,16 @@ from .sampling import sample_times
 from .trajectory import PiecewisePolynomial
 
 
+def orjson_default(value):
+    """What orjson does not take directly, for ``orjson.dumps(..., default=orjson_default,
+    option=orjson.OPT_SERIALIZE_NUMPY)``: non-contiguous arrays (coefficient slices), numpy scalars."""
+    if isinstance(value, np.ndarray):
+        return np.ascontiguousarray(value)
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"cannot serialize {type(value).__name__}")
+
+
 def response(plan, lists: bool = True, release: bool = False) -> dict:
     """The response of a Plan (planner.plan.Plan). release: the caller keeps no use for the plan's trajectory,
     so its derivative table (the largest array) is freed before any list is built."""
