@@ -100,16 +100,23 @@ def exact_states(problem, trajectory: PiecewisePolynomial, states: np.ndarray) -
             states[order, index] = np.where(close, value, states[order, index])
             exact[order, index] |= close
         return states, exact
-    # a few joints at the two ends: the same arithmetic on plain floats (numpy's per-call cost dominates there)
+    # a few joints at the two ends: the same arithmetic on plain floats (numpy's per-call cost dominates there), the two
+    # ends read and written once each
     dof = states.shape[2]
     rows = [(order, index, value.tolist() if value.shape == (dof,) else [float(value)] * dof, weight) for order, index, value, weight in given]
     scale = max(max(abs(x) for x in value) * weight for _, _, value, weight in rows)
     bound = EXACT_TOLERANCE * scale
+    ends = {0: states[:, 0].tolist(), -1: states[:, -1].tolist()} if m1 > 1 else {0: states[:, 0].tolist()}
+    flags = {index: [[False] * dof for _ in range(states.shape[0])] for index in ends}
     for order, index, value, weight in rows:
-        current = states[order, index].tolist()
-        close = [abs(c - v) * weight <= bound for c, v in zip(current, value)]
-        states[order, index] = [v if near else c for c, v, near in zip(current, value, close)]
-        exact[order, index] |= close
+        index = index if index in ends else 0  # one knot: both ends are the same
+        current, flag = ends[index][order], flags[index][order]
+        for i, (c, v) in enumerate(zip(current, value)):
+            if abs(c - v) * weight <= bound:
+                current[i], flag[i] = v, True
+    for index, values in ends.items():
+        states[:, index] = values
+        exact[:, index] = flags[index]
     return states, exact
 
 

@@ -97,7 +97,7 @@ class PointToPointProblem(Problem):
             values = self.limit_arrays.get(quantity)
             if values is None:
                 missing.append(f"limits.{quantity}")
-            elif not np.isfinite(values).all():
+            elif not all(map(math.isfinite, values.tolist())):  # plain floats: a few joints
                 missing.append(f"limits.{quantity} (joint(s) {np.flatnonzero(~np.isfinite(values)).tolist()} have none)")
         if missing:
             because = "a duration" if self.duration is not None else "the minimum time"

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -124,7 +125,7 @@ def synchronize(kind: ProfileKind, positions, start_velocity, end_velocity, limi
 
 def _fast_rest_to_rest(kind: ProfileKind, positions: np.ndarray, start_velocity, end_velocity, limits, start_time: float, width: int):
     """synchronize's answer from planner.profiles.fast (rest to rest, time-synchronized, minimum time), or None."""
-    if np.any(start_velocity) or np.any(end_velocity):
+    if np.asarray(start_velocity).any() or np.asarray(end_velocity).any():
         return None
     bounds = [np.asarray(x, dtype=float).tolist() for x in limits]
     found = FAST[kind.name](positions[0].tolist(), positions[1].tolist(), *bounds)
@@ -142,16 +143,14 @@ def _fast_rest_to_rest(kind: ProfileKind, positions: np.ndarray, start_velocity,
         breaks.append(joint)
     if width > len(rows[0][0]):
         rows = [[row + [0.0] * (width - len(row)) for row in joint] for joint in rows]
-    starts = np.array(breaks)
-    every = starts.ravel().copy()
-    starts[:, -1] = np.inf  # padding: no phase starts at the end
-    trajectory = assemble_table(start_time, end, every, starts, np.array(rows))
+    starts = np.array([joint[:-1] + [math.inf] for joint in breaks])  # padding: no phase starts at the end
+    trajectory = assemble_table(start_time, end, [t for joint in breaks for t in joint], starts, np.array(rows))
     trajectory.known_peaks = phase_peaks(breaks, rows, peak_phases)
     info = {
         "synchronization": "time",
         "minimum_durations": [minimum],
         "arrival_times": [start_time, end],
-        "binding_phases": binding_phases_of(breaks, rows, dict(zip(kind.quantities, (np.asarray(x, dtype=float) for x in limits)))),
+        "binding_phases": _binding_phases_of_lists(breaks, rows, [dict(zip(kind.quantities, bounds)).get(q) for q in BINDING_QUANTITIES]),
     }
     return trajectory, info
 
@@ -363,34 +362,45 @@ def assemble(joints: list[JointPhases], width: int) -> PiecewisePolynomial:
 
 def assemble_table(start: float, end: float, every, starts: np.ndarray, table: np.ndarray) -> PiecewisePolynomial:
     """assemble's core: every: all the joints' breaks (any order, repeats allowed) [s]; starts (dof, k+1) each joint's phase
-    starts padded with inf; table (dof, k, width) each joint's local power-basis coefficients per phase."""
+    starts padded with inf; table (dof, k, width) each joint's local power-basis coefficients per phase.
+
+    Few array operations (numpy's per-call cost dominates at these sizes): the union of the breaks on plain floats, each
+    joint's phase per piece by one sorted search, then every piece's phase polynomial per joint Taylor-shifted to the
+    piece's start (Horner steps over all pieces and joints at once) and normalized by the piece's length."""
     dof, phases, width = table.shape
     merge = MERGE * (end - start)
-    every = np.sort(np.asarray(every, dtype=float).ravel())  # repeats go with the merge below (cheaper than np.unique)
-    every = every[(every - start > merge) & (end - every > merge)]
-    if every.size > 1:  # drop breaks within `merge` of the one before
-        every = every[np.concatenate([[True], np.diff(every) > merge])]
-    breaks = np.concatenate([[start], every, [end]])
-    m = breaks.size - 1
-    h = np.diff(breaks)
-    middle = breaks[:-1] + 0.5 * h
-    phase = (middle[None, :, None] >= starts[:, None, 1:]).sum(axis=2)  # (dof, m): the phase holding each piece's middle
-    rows = np.arange(dof)[:, None]
-    c = table[rows, phase].transpose(2, 1, 0).copy()  # (width, m, dof), power-first
-    shift = (breaks[:-1][None, :] - starts[rows, phase]).T  # (m, dof)
+    values = every.ravel().tolist() if isinstance(every, np.ndarray) else every
+    breaks, previous = [start], None
+    for t in sorted(t for t in values if t - start > merge and end - t > merge):  # a break within `merge` of the one before goes
+        if previous is None or t - previous > merge:
+            breaks.append(t)
+        previous = t
+    breaks.append(end)
+    knots = np.array(breaks)
+    h = knots[1:] - knots[:-1]
+    piece_starts = knots[:-1]
+    middle = piece_starts + 0.5 * h
+    phase = np.array([row.searchsorted(middle, side="right") for row in starts[:, 1:]])  # (dof, m): the phase holding each middle
+    joints = np.arange(dof)[:, None]
+    c = table[joints, phase].transpose(2, 0, 1).copy()  # (width, dof, m), power-first
+    shift = piece_starts - starts[joints, phase]  # (dof, m)
     # Taylor shift to each piece's start: c_k <- sum_{i >= k} C(i, k) c_i d^(i - k) (Horner-like, one power at a time)
     for k in range(width - 1):
         for power in range(width - 1, k, -1):
             c[power - 1] += shift * c[power]
-    scale = np.ones(m)
-    for k in range(1, width):
-        scale = scale * h
-        c[k] *= scale[:, None]
-    coefficients = np.ascontiguousarray(c.transpose(1, 2, 0))
-    used = (coefficients != 0.0).any(axis=1)  # (m, width)
-    highest = width - 1 - used[:, ::-1].argmax(axis=1)
-    degrees = np.maximum(highest, 1)
-    return PiecewisePolynomial(breaks, coefficients, degrees=degrees if (degrees < width - 1).any() else None)
+    c *= (h ** _exponents(width)[:, None])[:, None, :]  # normalized time: c_k h^k
+    coefficients = np.ascontiguousarray(c.transpose(2, 1, 0))  # (m, dof, width)
+    used = c.any(axis=1)  # (width, m): the powers each piece uses
+    if used[width - 1].all():  # every piece of the full degree
+        return PiecewisePolynomial(knots, coefficients)
+    degrees = np.maximum(width - 1 - used[::-1].argmax(axis=0), 1)
+    return PiecewisePolynomial(knots, coefficients, degrees=degrees)
+
+
+@lru_cache(maxsize=8)
+def _exponents(width: int) -> np.ndarray:
+    """(width,) 0.0, 1.0, ..., width - 1."""
+    return np.arange(float(width))
 
 
 def binding_phases(joints: list[JointPhases], limits: dict[str, np.ndarray]) -> list[dict]:
@@ -403,20 +413,29 @@ def binding_phases(joints: list[JointPhases], limits: dict[str, np.ndarray]) -> 
 
 def binding_phases_of(breaks_per_joint: list[list[float]], rows_per_joint: list[list[list[float]]], limits: dict[str, np.ndarray]) -> list[dict]:
     """binding_phases from plain lists: each joint's breaks (k+1,) [s] and coefficient rows (k, width)."""
+    bounds = [limits[q].tolist() if q in limits else None for q in BINDING_QUANTITIES]
+    return _binding_phases_of_lists(breaks_per_joint, rows_per_joint, bounds)
+
+
+BINDING_QUANTITIES = ("velocity", "acceleration", "jerk")
+
+
+def _binding_phases_of_lists(breaks_per_joint: list[list[float]], rows_per_joint: list[list[list[float]]], bounds: list) -> list[dict]:
+    """binding_phases_of with the limits as plain lists, (dof,) or None per BINDING_QUANTITIES."""
     found = []
     share = 1 - LIMIT_TOLERANCE
-    names = ("velocity", "acceleration", "jerk")
-    bounds = [limits[q].tolist() if q in limits else None for q in names]
+    names = BINDING_QUANTITIES
     for j, (breaks, coefficient_rows) in enumerate(zip(breaks_per_joint, rows_per_joint)):
         # per joint: the smallest value that binds each quantity, inf where none (not limited, or an infinite limit)
         needed = [math.inf if b is None or math.isinf(b[j]) else b[j] * share for b in bounds]
         last = [None, None, None]
+        width = len(coefficient_rows[0]) if coefficient_rows else 0
         for i, row in enumerate(coefficient_rows):
             a, b = breaks[i], breaks[i + 1]
             if not b > a:
                 continue
-            c2 = row[2] if len(row) > 2 else 0.0
-            c3 = row[3] if len(row) > 3 else 0.0
+            c2 = row[2] if width > 2 else 0.0
+            c3 = row[3] if width > 3 else 0.0
             if c3 != 0.0:
                 index, value = 2, 6.0 * c3
             elif c2 != 0.0:
