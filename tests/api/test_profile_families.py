@@ -64,6 +64,18 @@ def test_bad_bodies_get_422_naming_the_field(client):
     assert response.status_code == 422 and "limits.acceleration and limits.jerk" in response.json()["detail"][0]["msg"]
 
 
+def one_joint_double_s(case: tuple) -> dict:
+    """A one-joint double_s body from (start, goal, start velocity, end velocity, V, A, J)."""
+    start, goal, start_velocity, end_velocity, velocity, acceleration, jerk = case
+    return {
+        "method": "double_s",
+        "positions": [[start], [goal]],
+        "start_velocity": [start_velocity],
+        "end_velocity": [end_velocity],
+        "limits": {"velocity": velocity, "acceleration": acceleration, "jerk": jerk},
+    }
+
+
 def test_a_duration_no_jerk_limited_profile_takes_is_a_422_saying_so_not_infeasible(client):
     # neither the shapes built here nor Ruckig take 1.7 x this move's minimum (tests/planner/profiles/test_double_s.py): the
     # answer is shape_not_supported with what to change and Ruckig's duration, never "infeasible"
@@ -76,13 +88,7 @@ def test_a_duration_no_jerk_limited_profile_takes_is_a_422_saying_so_not_infeasi
         4.898309055123789,
         7.542297467830375,
     )
-    body = {
-        "method": "double_s",
-        "positions": [[case[0]], [case[1]]],
-        "start_velocity": [case[2]],
-        "end_velocity": [case[3]],
-        "limits": {"velocity": case[4], "acceleration": case[5], "jerk": case[6]},
-    }
+    body = one_joint_double_s(case)
     minimum = planner.solve(body).duration
     response = client.post("/v1/plan", json={**body, "duration": 1.7 * minimum})
     assert response.status_code == 422
@@ -103,13 +109,7 @@ def test_a_duration_only_lower_acceleration_plateaus_take_is_planned(client):
         6.144488351212161,
         4.94391453961934,
     )
-    body = {
-        "method": "double_s",
-        "positions": [[case[0]], [case[1]]],
-        "start_velocity": [case[2]],
-        "end_velocity": [case[3]],
-        "limits": {"velocity": case[4], "acceleration": case[5], "jerk": case[6]},
-    }
+    body = one_joint_double_s(case)
     minimum = planner.solve(body).duration
     response = client.post("/v1/plan", json={**body, "duration": 1.2 * minimum})
     assert response.status_code == 200
