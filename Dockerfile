@@ -57,8 +57,12 @@ RUN pip install --no-cache-dir --no-deps /tmp/wheels/*.whl \
 
 USER 10001:10001
 
+# The compiled kernels (numba: the profiles' closed forms) are compiled here, once, into the service user's cache, so no
+# request waits the ~10 s of a first compile; numba compiles again (and caches) only on a host with another CPU.
 ENV PLANNER_WORKERS=1 \
-    PLANNER_LOG_LEVEL=info
+    PLANNER_LOG_LEVEL=info \
+    NUMBA_CACHE_DIR=/home/planner/.cache/numba
+RUN python -c "import planner; planner.warm_up()"
 
 EXPOSE 8000
 

@@ -3,7 +3,7 @@
 A solver call cannot be interrupted from Python: toppra's stages, OSQP's setup, qpOASES and matplotlib's
 rendering run in C or hold the interpreter until they return. So the computations that can run long
 (min-time, plots, ``enforce_limits`` QPs, plans above ``Settings.inprocess_max_*``) run in persistent
-worker processes, each warmed by ``planner.warm_up()``. Small plans stay in the server process: the
+worker processes, each warmed by ``planner.qp.warm_up()`` (the QP plugins; the compiled kernels load on first use). Small plans stay in the server process: the
 process hop costs about a millisecond, several times a seed plan's whole solve.
 
 How a request is served (``SolverPool.run_async``; ``run`` is the same for a plain thread):
@@ -267,9 +267,12 @@ def _serve(connection, niceness: int = 0) -> None:
     if niceness:
         with contextlib.suppress(OSError):
             os.nice(niceness)
-    import planner
+    from planner.qp import warm_up
 
-    planner.warm_up()
+    # the QP plugins only: the compiled kernels (planner.plan.warm_kernels) load on a worker's first use of them, from the cache
+    # the server's own warm-up filled; most workers never need them (the server process runs the small plans that do), and
+    # loading them here (or in the forkserver) pushed a fresh worker's first heavy request past a short deadline
+    warm_up()
     _PIPE = connection
     connection.send(("ready", os.getpid()))
     while True:

@@ -8,7 +8,9 @@ Ruckig ``calculate`` for the same joints, boundary states and limits, in the sam
   second-order profiles): reported with the same bar.
 Each line also checks that both give the same duration (to 1e-9, relative). Ours is the whole plan: the
 body's validation, the closed-form profiles, their synchronization, the PiecewisePolynomial, its exact peaks,
-the limit check and the uniform time-scaling report; Ruckig's is its calculation alone.
+the knot states, the binding phases, the limit check and the uniform time-scaling report; Ruckig's is its
+calculation alone. The compiled kernels (planner.profiles.fast) are loaded (or compiled, ~10 s the first time on
+a machine) by planner.warm_up() before anything is timed.
 
     .venv/bin/python bench/bench_profiles.py --stages
 
@@ -54,6 +56,7 @@ def peer(jerk):
 
 
 def main():
+    planner.warm_up()
     cases = [
         ("7-joint double_s, time sync, plan / Ruckig calculate (V, A, J)", {"method": "double_s", "jerk": JERK}, JERK),
         ("7-joint trapezoidal, time sync, plan / Ruckig calculate (V, A, jerk unlimited)", {"method": "trapezoidal"}, [math.inf] * 7),
@@ -116,7 +119,7 @@ def stage_lines(name, options, jerk):
         "validation (pydantic, without the profiles)": validation_only,
         "profiles, synchronization, PiecewisePolynomial, binding phases, exact peaks": problem.plan_profiles,
         "(generic exact peaks: roots of the next derivative, every piece; not run)": lambda: analysis.peaks(trajectory),
-        "knot states with the body's values written in": lambda: exact_states(problem, trajectory, trajectory.knot_states(3)),
+        "knot states with the body's values written in": lambda: exact_states(problem, trajectory, trajectory.known_knot_states),
         "time scaling report and limit check": scaling_and_check,
         "whole plan (planner.solve, limits_check)": lambda: planner.solve(body).limits_check,
     }

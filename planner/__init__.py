@@ -17,8 +17,7 @@ fields=[...])``, an iterator of items in input order (``planner.batching.run_fil
 from .errors import InfeasibleProblem, InvalidProblem, PlannerError, ShapeNotSupported, SolverFailure, SolverTimeout
 from .families import FAMILIES
 from .families.family import constructor as _constructor
-from .plan import KnotStates, Peaks, Plan, parse_problem, plan, solve, solve_problem
-from .qp import warm_up
+from .plan import KnotStates, Peaks, Plan, parse_problem, plan, solve, solve_problem, warm_up
 from .trajectory import PiecewisePolynomial, TimeOutOfRange
 
 

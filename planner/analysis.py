@@ -18,6 +18,7 @@ from .limits import LIMIT_TOLERANCE, POSITION, QUANTITY_ORDER, position_slack
 from .trajectory import PiecewisePolynomial
 
 _ORDERS = tuple(QUANTITY_ORDER.values())
+_FLOAT_MIN, _FLOAT_MAX = sys.float_info.min, sys.float_info.max
 
 
 @dataclass(frozen=True)
@@ -168,10 +169,11 @@ def limits_check(peak: dict, limits: dict[str, np.ndarray], position: list[Viola
     if not limits and position is None:
         return None
     violations = list(position or ())
+    allowance = 1 + LIMIT_TOLERANCE
     for q, limit in limits.items():
         value, at = peak[q]
         for j, (v, bound) in enumerate(zip(value, limit.tolist())):
-            if abs(v) > bound * (1 + LIMIT_TOLERANCE):
+            if abs(v) > bound * allowance:
                 violations.append(Violation(j, q, v, bound, at[j]))
     return LimitsCheck(not violations, violations)
 
@@ -181,12 +183,13 @@ def scaling_factor(peak: dict, limits: dict[str, np.ndarray]) -> tuple[float, tu
 
     peak: as from peaks. A few numbers per joint: plain floats are quicker than numpy calls here."""
     best, binding = 0.0, None
+    smallest, largest = _FLOAT_MIN, _FLOAT_MAX
     for q, limit in limits.items():
         value, at = peak[q]
         power = 1.0 / QUANTITY_ORDER[q]
         for j, (v, bound) in enumerate(zip(value, limit.tolist())):
             ratio = abs(v) / bound
-            if v and not sys.float_info.min <= ratio <= sys.float_info.max:  # the quotient under- or overflows: root first
+            if v and not smallest <= ratio <= largest:  # the quotient under- or overflows: root first
                 k = abs(v) ** power / bound**power
             else:
                 k = ratio**power
@@ -217,7 +220,7 @@ def boundary_notes(trajectory: PiecewisePolynomial, knots: np.ndarray | None = N
     for order, name, power in ((1, "velocity", "k"), (2, "acceleration", "k^2")):
         for values, end in zip(ends[order], ("start", "end")):
             if max(map(abs, values)) > threshold:
-                listed = ", ".join(f"joint {j}: {x:.6g}" for j, x in enumerate(values) if abs(x) > threshold)
+                listed = ", ".join([f"joint {j}: {x:.6g}" for j, x in enumerate(values) if abs(x) > threshold])
                 notes.append(f"{end} {name} is non-zero ({listed}); uniform scaling divides it by {power}")
     return notes
 
@@ -277,7 +280,13 @@ def check_derivatives(trajectory: PiecewisePolynomial) -> None:
     Every sample, knot state and peak is a derivative polynomial evaluated at tau in [0, 1], so it is
     bounded by n max |derivative coefficient|: when that bound is finite, so is every such number. The
     normalized and local coefficients are derivative coefficients divided by factorials, within the same
-    bound. A NaN fails every comparison (and max/min propagate it)."""
+    bound. A NaN fails every comparison (and max/min propagate it).
+
+    A builder that knows a bound on every derivative coefficient leaves it as ``trajectory.derivative_bound``
+    (planner.profiles.synchronization.assemble_regular): when it is well below the limit the table is not built here."""
+    known = getattr(trajectory, "derivative_bound", None)
+    if known is not None and 4.0 * known <= sys.float_info.max / trajectory.coefficients.shape[2]:  # 4: rounding
+        return
     stack = trajectory.derivative_stack()
     bound = sys.float_info.max / stack.shape[0]
     if not (-bound <= float(stack.min()) and float(stack.max()) <= bound):  # max and min make no temporaries

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+from numba import njit
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from . import analysis, contract
@@ -65,8 +66,6 @@ class DurationRounding:
     notes: tuple[str, ...] = ()
 
 
-SMALL_DOF = 16
-"""Up to this many joints exact_states works on plain floats."""
 EXACT_TOLERANCE = 1e-8
 """A given value replaces the evaluated one only when they agree within this, relative to the problem's scale
 (planner.qp.CONDITION_TOLERANCE, which every solve already meets): never a value the motion does not have."""
@@ -84,40 +83,49 @@ def exact_states(problem, trajectory: PiecewisePolynomial, states: np.ndarray) -
     states = states.copy()
     exact = np.zeros(states.shape, dtype=bool)
     positions = np.asarray(problem.knot_positions, dtype=float)
-    m1 = states.shape[1]
-    if positions.shape[0] == m1:
-        given = [(0, slice(None), positions, 1.0)]
-    else:
-        given = [(0, 0, positions[0], 1.0), (0, -1, positions[-1], 1.0)]
+    derivatives = problem.boundary_derivatives()
     intervals, floor = trajectory.intervals, 1e-6 * trajectory.duration  # floor: a zero-length end phase weighs nothing
-    for (end, order), value in problem.boundary_derivatives().items():
-        index = 0 if end == "start" else -1
-        given.append((order, index, np.asarray(value, dtype=float), max(float(intervals[index]), floor) ** order))
-    if states.shape[2] > SMALL_DOF or any(not isinstance(index, int) for _, index, _, _ in given):
+    if positions.shape[0] == states.shape[1]:  # every knot's position: whole arrays
+        given = [(0, slice(None), positions, 1.0)]
+        for (end, order), value in derivatives.items():
+            index = 0 if end == "start" else -1
+            given.append((order, index, np.asarray(value, dtype=float), max(float(intervals[index]), floor) ** order))
         scale = max(float(np.max(np.abs(value))) * weight for _, _, value, weight in given)
         for order, index, value, weight in given:
             close = np.abs(states[order, index] - value) * weight <= EXACT_TOLERANCE * scale
             states[order, index] = np.where(close, value, states[order, index])
             exact[order, index] |= close
         return states, exact
-    # a few joints at the two ends: the same arithmetic on plain floats (numpy's per-call cost dominates there), the two
-    # ends read and written once each
+    # the two ends: one compiled pass (numpy's per-call cost would dominate at a few joints)
     dof = states.shape[2]
-    rows = [(order, index, value.tolist() if value.shape == (dof,) else [float(value)] * dof, weight) for order, index, value, weight in given]
-    scale = max(max(abs(x) for x in value) * weight for _, _, value, weight in rows)
-    bound = EXACT_TOLERANCE * scale
-    ends = {0: states[:, 0].tolist(), -1: states[:, -1].tolist()} if m1 > 1 else {0: states[:, 0].tolist()}
-    flags = {index: [[False] * dof for _ in range(states.shape[0])] for index in ends}
-    for order, index, value, weight in rows:
-        index = index if index in ends else 0  # one knot: both ends are the same
-        current, flag = ends[index][order], flags[index][order]
-        for i, (c, v) in enumerate(zip(current, value)):
-            if abs(c - v) * weight <= bound:
-                current[i], flag[i] = v, True
-    for index, values in ends.items():
-        states[:, index] = values
-        exact[:, index] = flags[index]
+    values, orders, ends, weights = [positions[0], positions[-1]], [0, 0], [0, -1], [1.0, 1.0]
+    first, last = max(float(intervals[0]), floor), max(float(intervals[-1]), floor)
+    for (end, order), value in derivatives.items():
+        values.append(value if value.shape == (dof,) else np.full(dof, float(value)))
+        orders.append(order)
+        ends.append(0 if end == "start" else -1)
+        weights.append((first if end == "start" else last) ** order)
+    _write_given(states, exact, np.array(orders), np.array(ends), np.array(values, dtype=float), np.array(weights), EXACT_TOLERANCE)
     return states, exact
+
+
+@njit(cache=True)
+def _write_given(states, exact, orders, ends, values, weights, tolerance):
+    """exact_states at the ends, in place: given k values (k, dof), each of derivative orders[g] at the first (ends[g] 0)
+    or last (-1) break with weight weights[g], replace the evaluated states where within tolerance x the largest
+    |value| x weight, and flag them in exact."""
+    scale = 0.0
+    for g in range(values.shape[0]):
+        for j in range(values.shape[1]):
+            scale = max(scale, abs(values[g, j]) * weights[g])
+    bound = tolerance * scale
+    last = states.shape[1] - 1
+    for g in range(values.shape[0]):
+        order, at = orders[g], 0 if ends[g] == 0 else last
+        for j in range(values.shape[1]):
+            if abs(states[order, at, j] - values[g, j]) * weights[g] <= bound:
+                states[order, at, j] = values[g, j]
+                exact[order, at, j] = True
 
 
 class Peaks:
@@ -233,7 +241,8 @@ class Plan:
         """(3, m+1, dof) position, velocity, acceleration at the breaks; where the body gives a value (a knot
         position, a boundary velocity or acceleration) it is that value exactly (see exact_states)."""
         if self._knots is None:
-            self._knots, self._exact = exact_states(self.problem, self.trajectory, self.trajectory.knot_states(3))
+            states = getattr(self.trajectory, "known_knot_states", None)  # a builder's own (assemble_regular), else evaluated
+            self._knots, self._exact = exact_states(self.problem, self.trajectory, self.trajectory.knot_states(3) if states is None else states)
         return self._knots
 
     @property
@@ -419,6 +428,33 @@ def solve(body, *, time_scaling: str | None = None) -> Plan:
         if problem.duration_rounding == "up_to_period":
             result = result.rounded_to_period(problem.sample_period)
         return result
+
+
+def warm_up() -> None:
+    """Load what the first request would otherwise wait for: the QP solvers' plugins (planner.qp.warm_up) and the compiled
+    kernels (warm_kernels)."""
+    from .qp import warm_up as warm_solvers
+
+    warm_solvers()
+    warm_kernels()
+
+
+def warm_kernels() -> None:
+    """Compile, or load from numba's cache, the compiled kernels: the profiles' closed forms (planner.profiles.fast) and
+    exact_states' pass. Compiled once per machine (some 10 s), then loaded in a fraction of a second."""
+    from .profiles import fast
+
+    fast.warm_up()
+    states = np.zeros((3, 2, 1))
+    _write_given(
+        states,
+        np.zeros(states.shape, dtype=bool),
+        np.zeros(1, dtype=np.int64),
+        np.zeros(1, dtype=np.int64),
+        np.zeros((1, 1)),
+        np.ones(1),
+        EXACT_TOLERANCE,
+    )
 
 
 def plan(body: dict) -> dict:

@@ -60,9 +60,19 @@ class PointToPointProblem(Problem):
     """Coefficients per phase: degree + 1."""
 
     def boundary(self) -> tuple[np.ndarray, ...]:
-        """start, goal, start_velocity, end_velocity: (dof,) each (start and goal: the first and last positions)."""
-        q = self.knot_positions
-        return q[0], q[-1], broadcast("start_velocity", self.start_velocity, self.dof), broadcast("end_velocity", self.end_velocity, self.dof)
+        """start, goal, start_velocity, end_velocity: (dof,) each (start and goal: the first and last positions), computed once
+        per problem (the profiles and the analysis both read them)."""
+        private = self.__pydantic_private__
+        cached = private.get("_boundary")
+        if cached is None:
+            q, dof = self.knot_positions, self.dof
+            cached = private["_boundary"] = (
+                q[0],
+                q[-1],
+                broadcast("start_velocity", self.start_velocity, dof),
+                broadcast("end_velocity", self.end_velocity, dof),
+            )
+        return cached
 
     def boundary_derivatives(self) -> dict[tuple[str, int], np.ndarray]:
         """The body's boundary velocities (and a family's fixed accelerations, ``_boundary_derivatives``), computed once per
@@ -82,7 +92,7 @@ class PointToPointProblem(Problem):
     def profile_limits(self) -> list[np.ndarray]:
         """One (dof,) array per KIND.quantities (inf where not limited)."""
         limits = self.limit_arrays
-        return [limits.get(q, np.full(self.dof, math.inf)) for q in self.KIND.quantities]
+        return [limits[q] if q in limits else np.full(self.dof, math.inf) for q in self.KIND.quantities]
 
     @model_validator(mode="after")
     def _validate(self):

@@ -376,30 +376,9 @@ def _rest_to_rest_cruise_velocity(height: float, A: float, J: float, duration: f
     if _through_distance(full, 0.0, 0.0, A, J) <= height and duration <= _duration_at(full, height, 0.0, 0.0, A, J)[0]:
         b = A * duration - full
         return 2.0 * A * height / (b + math.sqrt(max(b * b - 4.0 * A * height, 0.0)))
-    a2, a0 = -duration * math.sqrt(J) / 2.0, height * math.sqrt(J) / 2.0  # x^3 + a2 x^2 + a0 = 0, a2 < 0 < a0
-    # the smaller positive root is the fixed point of x = sqrt(a0 / (-a2 - x)), a contraction there (factor x^3 / (2 a0) <= 1/2
-    # since D(peak) <= height), free of the cancellation of the trigonometric form; then Newton steps
-    start = math.sqrt(a0 / -a2)
-    for tolerance in (1e-4, 1e-16):  # to 1e-4 (the error at least halves each step), then Newton, quadratic from there
-        x = start
-        for _ in range(200):
-            following = math.sqrt(a0 / (-a2 - x))
-            if abs(following - x) <= tolerance * following:
-                x = following
-                break
-            x = following
-        newton = x
-        for _ in range(6):
-            slope = 3.0 * newton * newton + 2.0 * a2 * newton
-            if slope == 0.0:
-                break
-            step = (newton**3 + a2 * newton * newton + a0) / slope
-            newton -= step
-            if abs(step) <= 1e-16 * newton:
-                break
-        if 0.0 < newton <= -2.0 * a2 / 3.0 and abs(newton - x) <= 2e-4 * x:  # still the smaller root (left of f's minimum)
-            return newton * newton
-    return x * x
+    from .fast import cruise_velocity_below_full_acceleration  # compiled (imported here: fast imports this module)
+
+    return cruise_velocity_below_full_acceleration(height, A, J, duration)
 
 
 def stretched_profile(fastest: Phases, *arguments) -> Phases:

@@ -28,17 +28,13 @@ from functools import lru_cache
 import numpy as np
 
 from ..errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
-from ..limits import LIMIT_TOLERANCE
 from ..trajectory import PiecewisePolynomial
-from . import fast
+from . import MERGE, fast
 
-MERGE = 1e-12
-"""Phase boundaries closer than this share of the duration are one break."""
-MAX_BINDING_PHASES = 64
-"""Binding phases reported at most."""
 BLOCKED_SEARCH_STEPS = 200
-FAST = {"double_s": fast.double_s_rest_to_rest, "trapezoidal": fast.trapezoidal_rest_to_rest}
-"""Straight-line closed forms of the rest-to-rest, time-synchronized, minimum-time case (planner.profiles.fast)."""
+FAST = frozenset(fast.PEAK_PHASES)
+"""The profile kinds with compiled closed forms of the rest-to-rest, time-synchronized, minimum-time case
+(planner.profiles.fast)."""
 UNBUILT = (InfeasibleProblem, ShapeNotSupported)
 """The errors of a one-joint profile that a synchronization may step around (another common duration)."""
 
@@ -127,45 +123,20 @@ def _fast_rest_to_rest(kind: ProfileKind, positions: np.ndarray, start_velocity,
     """synchronize's answer from planner.profiles.fast (rest to rest, time-synchronized, minimum time), or None."""
     if np.asarray(start_velocity).any() or np.asarray(end_velocity).any():
         return None
-    bounds = [np.asarray(x, dtype=float).tolist() for x in limits]
-    found = FAST[kind.name](positions[0].tolist(), positions[1].tolist(), *bounds)
-    if found is None:
+    bounds = np.array(limits, dtype=float)  # (k, dof)
+    found = fast.rest_to_rest(kind.name, float(start_time), positions[0], positions[1], bounds)
+    if found is None or found[3].shape[2] != width:  # (the families' widths are their profiles' own: never)
         return None
-    durations, rows, minimum, target, peak_phases = found
-    end = start_time + target
-    breaks = []
-    for phases in durations:
-        joint, t = [start_time], 0.0
-        for tau in phases:  # as _absolute: start_time + the phases' running sum
-            t += tau
-            joint.append(start_time + t)
-        joint[-1] = end  # the duration exactly, not a sum of phases
-        breaks.append(joint)
-    if width > len(rows[0][0]):
-        rows = [[row + [0.0] * (width - len(row)) for row in joint] for joint in rows]
-    starts = np.array([joint[:-1] + [math.inf] for joint in breaks])  # padding: no phase starts at the end
-    trajectory = assemble_table(start_time, end, [t for joint in breaks for t in joint], starts, np.array(rows))
-    trajectory.known_peaks = phase_peaks(breaks, rows, peak_phases)
+    minimum, target, knots, coefficients, degrees, states, bound, joints, quantities, starts, ends, peaks = found
+    trajectory = PiecewisePolynomial(knots, coefficients, None if (degrees == width - 1).all() else degrees)
+    trajectory.known_peaks, trajectory.known_knot_states, trajectory.derivative_bound = peaks, states, bound
     info = {
         "synchronization": "time",
-        "minimum_durations": [minimum],
-        "arrival_times": [start_time, end],
-        "binding_phases": _binding_phases_of_lists(breaks, rows, [dict(zip(kind.quantities, bounds)).get(q) for q in BINDING_QUANTITIES]),
+        "minimum_durations": [minimum.tolist()],
+        "arrival_times": [start_time, trajectory.end_time],
+        "binding_phases": _binding_records(joints, quantities, starts, ends),
     }
     return trajectory, info
-
-
-def phase_peaks(breaks_per_joint: list[list[float]], rows_per_joint: list[list[list[float]]], phases: tuple[int, int, int]) -> dict:
-    """The exact peaks of per-joint rest-to-rest phases in planner.analysis.peaks' form {quantity: (signed values, instants)}:
-    velocity, acceleration and jerk each at the start of its phase in `phases` (planner.profiles.fast.PEAK_PHASES: where the
-    profile first reaches it; the velocity's extremes lie where the acceleration is 0, at breaks, the acceleration is
-    piecewise linear, the jerk piecewise constant), the value from the phase's own coefficients."""
-    table = {}
-    for quantity, order, phase in zip(("velocity", "acceleration", "jerk"), (1, 2, 3), phases):
-        factor = (1.0, 1.0, 2.0, 6.0)[order]
-        values = [factor * rows[phase][order] if order < len(rows[phase]) else 0.0 for rows in rows_per_joint]
-        table[quantity] = (values, [breaks[phase] for breaks in breaks_per_joint])
-    return table
 
 
 def synchronized_joints(kind: ProfileKind, start, goal, start_velocity, end_velocity, limits: list[np.ndarray], synchronization: str,
@@ -405,53 +376,42 @@ def _exponents(width: int) -> np.ndarray:
 
 def binding_phases(joints: list[JointPhases], limits: dict[str, np.ndarray]) -> list[dict]:
     """The phases over which a limit binds, whole: {joint, quantity, start_time, end_time} [s], constant velocity,
-    acceleration or jerk at its limit (within planner.limits.LIMIT_TOLERANCE), at most MAX_BINDING_PHASES.
-    Plain floats: a few phases per joint. A phase of non-zero jerk can bind only the jerk, one of zero jerk and
-    non-zero acceleration only the acceleration, a cruise only the velocity (the limits are > 0)."""
-    return binding_phases_of([p.breaks.tolist() for p in joints], [p.coefficients.tolist() for p in joints], limits)
-
-
-def binding_phases_of(breaks_per_joint: list[list[float]], rows_per_joint: list[list[list[float]]], limits: dict[str, np.ndarray]) -> list[dict]:
-    """binding_phases from plain lists: each joint's breaks (k+1,) [s] and coefficient rows (k, width)."""
-    bounds = [limits[q].tolist() if q in limits else None for q in BINDING_QUANTITIES]
-    return _binding_phases_of_lists(breaks_per_joint, rows_per_joint, bounds)
+    acceleration or jerk at its limit (within planner.limits.LIMIT_TOLERANCE), at most MAX_BINDING_PHASES, by joint
+    then time. A phase of non-zero jerk can bind only the jerk, one of zero jerk and non-zero acceleration only the
+    acceleration, a cruise only the velocity (the limits are > 0); neighbouring phases binding the same quantity are
+    one. The rule is planner.profiles.fast.binding_phases (compiled), on the joints' phases padded to one table
+    (zero-length phases bind nothing)."""
+    phases = max(p.coefficients.shape[0] for p in joints)
+    width = max(p.coefficients.shape[1] for p in joints)
+    breaks = np.empty((len(joints), phases + 1))
+    rows = np.zeros((len(joints), phases, width))
+    for j, p in enumerate(joints):
+        k, n = p.coefficients.shape
+        breaks[j, : k + 1] = p.breaks
+        breaks[j, k + 1 :] = p.breaks[-1]
+        rows[j, :k, :n] = p.coefficients
+    return _binding_records(*fast.binding_phases(breaks, rows, _binding_limits(limits, len(joints))))
 
 
 BINDING_QUANTITIES = ("velocity", "acceleration", "jerk")
 
 
-def _binding_phases_of_lists(breaks_per_joint: list[list[float]], rows_per_joint: list[list[list[float]]], bounds: list) -> list[dict]:
-    """binding_phases_of with the limits as plain lists, (dof,) or None per BINDING_QUANTITIES."""
-    found = []
-    share = 1 - LIMIT_TOLERANCE
+def _binding_limits(limits: dict[str, np.ndarray], dof: int) -> np.ndarray:
+    """(3, dof) the velocity, acceleration and jerk limits, inf where not limited."""
+    table = np.full((3, dof), math.inf)
+    for row, quantity in enumerate(BINDING_QUANTITIES):
+        if quantity in limits:
+            table[row] = limits[quantity]
+    return table
+
+
+def _binding_records(joints: np.ndarray, quantities: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> list[dict]:
+    """planner.profiles.fast.binding_phases' arrays as the response's dicts."""
     names = BINDING_QUANTITIES
-    for j, (breaks, coefficient_rows) in enumerate(zip(breaks_per_joint, rows_per_joint)):
-        # per joint: the smallest value that binds each quantity, inf where none (not limited, or an infinite limit)
-        needed = [math.inf if b is None or math.isinf(b[j]) else b[j] * share for b in bounds]
-        last = [None, None, None]
-        width = len(coefficient_rows[0]) if coefficient_rows else 0
-        for i, row in enumerate(coefficient_rows):
-            a, b = breaks[i], breaks[i + 1]
-            if not b > a:
-                continue
-            c2 = row[2] if width > 2 else 0.0
-            c3 = row[3] if width > 3 else 0.0
-            if c3 != 0.0:
-                index, value = 2, 6.0 * c3
-            elif c2 != 0.0:
-                index, value = 1, 2.0 * c2
-            else:
-                index, value = 0, row[1]
-            if not abs(value) >= needed[index]:
-                continue
-            previous = last[index]
-            if previous is not None and previous["end_time"] == a:
-                previous["end_time"] = b
-            else:
-                last[index] = entry = {"joint": j, "quantity": names[index], "start_time": a, "end_time": b}
-                found.append(entry)
-    found.sort(key=lambda e: (e["joint"], e["start_time"]))
-    return found[:MAX_BINDING_PHASES]
+    return [
+        {"joint": j, "quantity": names[q], "start_time": a, "end_time": b}
+        for j, q, a, b in zip(joints.tolist(), quantities.tolist(), starts.tolist(), ends.tolist())
+    ]
 
 
 def trajectory_binding_phases(trajectory: PiecewisePolynomial, limits: dict[str, np.ndarray]) -> list[dict]:
