@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numba import njit
 from pydantic import BaseModel, TypeAdapter, ValidationError
 
 from . import analysis, contract
@@ -24,6 +23,7 @@ from .errors import InvalidProblem, SolverFailure
 from .families import FAMILIES, PlanProblem
 from .limits import QUANTITIES
 from .messages import problem_errors
+from .profiles.fast import compiled
 from .sampling import check_sample_count, sample_times
 from .trajectory import PiecewisePolynomial
 
@@ -109,7 +109,7 @@ def exact_states(problem, trajectory: PiecewisePolynomial, states: np.ndarray) -
     return states, exact
 
 
-@njit(cache=True)
+@compiled
 def _write_given(states, exact, orders, ends, values, weights, tolerance):
     """exact_states at the ends, in place: given k values (k, dof), each of derivative orders[g] at the first (ends[g] 0)
     or last (-1) break with weight weights[g], replace the evaluated states where within tolerance x the largest

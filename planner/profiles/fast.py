@@ -27,13 +27,25 @@ from .double_s import ROUNDING, ZERO_PHASE
 SHARE = 1.0 - LIMIT_TOLERANCE
 """A value binds its limit from this share of it on (planner.limits.LIMIT_TOLERANCE)."""
 
+
+def compiled(function):
+    """numba.njit(error_model="numpy": floating-point errors give inf or NaN, as numpy's, never an exception), cached on
+    disk where numba finds a writable place (beside the source, NUMBA_CACHE_DIR, the user's cache directory). Where none
+    is (a read-only install run by a user without a home, e.g. the image under an arbitrary uid) it is compiled in each
+    process instead: numba's own cache=True would fail the import there."""
+    try:
+        return njit(cache=True, error_model="numpy")(function)
+    except RuntimeError:  # "cannot cache function ...: no locator available"
+        return njit(error_model="numpy")(function)
+
+
 PEAK_PHASES = {"double_s": (3, 1, 0), "trapezoidal": (1, 0, 0)}
 """The phase at whose start each rest-to-rest profile first reaches its peak velocity, acceleration and jerk: double-S the
 cruise (or the single peak), the end of the first jerk phase, the first phase; trapezoidal the coast (or the peak), the
 first ramp, and its start for the jerk (0 everywhere). Later equal values (the cruise's end, the braking) are ties."""
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def _change(delta, A, J):
     """(jerk phase, constant-acceleration phase) [s] of the minimal-time velocity change delta > 0 (double_s._change)."""
     if delta * J >= A * A:
@@ -41,7 +53,7 @@ def _change(delta, A, J):
     return math.sqrt(delta / J), 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def _double_s_phases(out, height, peak, cruise, A, J):
     """Write the 7 durations [s] of the rest-to-rest change 0 -> peak, cruise, peak -> 0 into out (double_s._build's
     rounding rules)."""
@@ -58,7 +70,7 @@ def _double_s_phases(out, height, peak, cruise, A, J):
     out[3] = cruise
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def cruise_velocity_below_full_acceleration(height, A, J, duration):
     """Rest to rest, the cruise velocity vc (< A^2/J) whose profile takes `duration` [s]: 2 sqrt(vc/J) + height/vc =
     duration; with x = sqrt(vc), x^3 - (duration sqrt(J)/2) x^2 + height sqrt(J)/2 = 0, its smaller positive root (a
@@ -90,7 +102,7 @@ def cruise_velocity_below_full_acceleration(height, A, J, duration):
     return x * x
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def _moving(q0, q1, limits):
     """Every joint moves between finite positions under finite positive limits (limits: (k, dof))."""
     for j in range(q0.size):
@@ -102,7 +114,7 @@ def _moving(q0, q1, limits):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def _phase_table(start_time, end, q0, durations, values, order):
     """Each joint's phase boundaries (dof, P+1) [s] (start_time + the running sum, the last exactly end), its local
     power-basis coefficients per phase (dof, P, order + 1) from rest at q0, and the state reached at its end (3, dof):
@@ -130,7 +142,7 @@ def _phase_table(start_time, end, q0, durations, values, order):
     return breaks, rows, ends
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def double_s_durations(q0, q1, V, A, J):
     """The time-synchronized minimum-time double-S phases, rest to rest: (durations (dof, 7) [s], jerks (dof, 7), each
     joint's minimum (dof,) [s], the common duration [s])."""
@@ -181,7 +193,7 @@ def double_s_durations(q0, q1, V, A, J):
     return durations, jerks, minimum, target
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def trapezoidal_durations(q0, q1, V, A):
     """The time-synchronized minimum-time trapezoidal phases, rest to rest: (durations (dof, 3) [s], accelerations (dof,
     3), each joint's minimum (dof,) [s], the common duration [s]), or a negative common duration when a joint cannot take
@@ -214,7 +226,7 @@ def trapezoidal_durations(q0, q1, V, A):
     return durations, accelerations, minimum, target
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def assemble(start, end, breaks, rows, ends):
     """The one PiecewisePolynomial's arrays from per-joint phases on [start, end]: breaks (dof, P+1) [s], rows (dof, P, n)
     local power-basis coefficients, ends (3, dof) the state each joint's last phase reaches. Returns (knots (m+1,) [s],
@@ -279,7 +291,7 @@ def assemble(start, end, breaks, rows, ends):
     return knots, coefficients, degrees, states, bound
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def binding_phases(breaks, rows, limits):
     """The phases over which a limit binds, whole (planner.profiles.synchronization.binding_phases' rule): breaks (dof,
     P+1) [s], rows (dof, P, n), limits (k, dof) velocity, acceleration[, jerk] (inf where not limited; a missing row is
@@ -319,7 +331,7 @@ def binding_phases(breaks, rows, limits):
     return joints[:count], quantities[:count], starts[:count], ends[:count]
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def _peaks(breaks, rows, phases):
     """(values (3, dof), instants (3, dof) [s]): velocity, acceleration and jerk at the start of phases[r] (rest_to_rest)."""
     dof, _, n = rows.shape
@@ -334,7 +346,7 @@ def _peaks(breaks, rows, phases):
     return values, instants
 
 
-@njit(cache=True, error_model="numpy")
+@compiled
 def _rest_to_rest(double_s, start_time, q0, q1, limits):
     """rest_to_rest's compiled body: (moved, minimum, target, assemble's five results, binding_phases' four, _peaks' two)."""
     dof = q0.size

@@ -112,3 +112,18 @@ def test_a_known_derivative_bound_spares_the_derivative_table():
     overflowing.derivative_bound = math.inf  # no bound known: the table decides
     with np.errstate(over="ignore", invalid="ignore"), pytest.raises(SolverFailure):
         analysis.check_derivatives(overflowing)
+
+
+def test_without_a_writable_cache_the_kernels_compile_in_process(monkeypatch):
+    """Where numba finds no writable cache location (numba's own cache=True would raise at import), `compiled` still
+    gives a working kernel, compiled in the process."""
+    from numba.core import caching
+
+    monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
+
+    def twice(x):
+        return 2.0 * x
+
+    kernel = fast.compiled(twice)
+    assert kernel(1.5) == 3.0
+    assert kernel._cache.__class__.__name__ == "NullCache"  # not cached on disk
