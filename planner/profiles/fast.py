@@ -347,7 +347,7 @@ def _peaks(breaks, rows, phases):
 
 
 @compiled
-def _rest_to_rest(double_s, start_time, q0, q1, limits):
+def _rest_to_rest(double_s, start_time, q0, q1, limits, peak_phases):
     """rest_to_rest's compiled body: (moved, minimum, target, assemble's five results, binding_phases' four, _peaks' two)."""
     dof = q0.size
     if _moving(q0, q1, limits):
@@ -364,7 +364,7 @@ def _rest_to_rest(double_s, start_time, q0, q1, limits):
                 finite = finite and math.isfinite(t)
             if finite:
                 joints, quantities, starts, finishes = binding_phases(breaks, rows, limits)
-                peaks, instants = _peaks(breaks, rows, (3, 1, 0) if double_s else (1, 0, 0))
+                peaks, instants = _peaks(breaks, rows, peak_phases)
                 return True, minimum, target, knots, coefficients, degrees, states, bound, joints, quantities, starts, finishes, peaks, instants
     none, index = np.empty(0), np.empty(0, dtype=np.int64)
     empty = np.empty((0, 0, 0))
@@ -382,7 +382,7 @@ def rest_to_rest(name: str, start_time: float, q0: np.ndarray, q1: np.ndarray, l
     The peaks: velocity, acceleration and jerk each at the start of its phase in PEAK_PHASES (where the profile first
     reaches it; the velocity's extremes lie where the acceleration is 0, at breaks, the acceleration is piecewise linear,
     the jerk piecewise constant), the value from the phase's own coefficients."""
-    found = _rest_to_rest(name == "double_s", start_time, q0, q1, limits)
+    found = _rest_to_rest(name == "double_s", start_time, q0, q1, limits, PEAK_PHASES[name])
     if not found[0]:
         return None
     values, instants = found[12].tolist(), found[13].tolist()

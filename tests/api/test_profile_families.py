@@ -7,6 +7,7 @@ import math
 import pytest
 
 import planner
+from tests.planner.profiles.test_double_s import LOWER_PLATEAU_CASE, REFUSED_CASE
 
 TRAPEZOIDAL = {"method": "trapezoidal", "positions": [[0, 0], [1, -2]], "limits": {"velocity": [1, 1.5], "acceleration": [2, 1]}}
 DOUBLE_S = {
@@ -79,16 +80,7 @@ def one_joint_double_s(case: tuple) -> dict:
 def test_a_duration_no_jerk_limited_profile_takes_is_a_422_saying_so_not_infeasible(client):
     # neither the shapes built here nor Ruckig take 1.7 x this move's minimum (tests/planner/profiles/test_double_s.py): the
     # answer is shape_not_supported with what to change and Ruckig's duration, never "infeasible"
-    case = (
-        2.7249080211998544,
-        1.7792766628105827,
-        -2.104125065210242,
-        -1.6832513741056947,
-        2.203815676171384,
-        4.898309055123789,
-        7.542297467830375,
-    )
-    body = one_joint_double_s(case)
+    body = one_joint_double_s(REFUSED_CASE)
     minimum = planner.solve(body).duration
     response = client.post("/v1/plan", json={**body, "duration": 1.7 * minimum})
     assert response.status_code == 422
@@ -100,16 +92,7 @@ def test_a_duration_no_jerk_limited_profile_takes_is_a_422_saying_so_not_infeasi
 
 def test_a_duration_only_lower_acceleration_plateaus_take_is_planned(client):
     # Ruckig takes exactly 1.2 x this move's minimum with lower acceleration plateaus; the planner builds it too
-    case = (
-        -2.5193487742278236,
-        -1.2441214050563982,
-        -0.31139712075908976,
-        1.8143297707192976,
-        3.0375443832603053,
-        6.144488351212161,
-        4.94391453961934,
-    )
-    body = one_joint_double_s(case)
+    body = one_joint_double_s(LOWER_PLATEAU_CASE)
     minimum = planner.solve(body).duration
     response = client.post("/v1/plan", json={**body, "duration": 1.2 * minimum})
     assert response.status_code == 200
