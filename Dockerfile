@@ -66,7 +66,7 @@ RUN python -c "import planner; planner.warm_up()"
 
 EXPOSE 8000
 
-# /healthz answers 200 once the solvers are warm, 503 before; any other outcome is a failure.
+# /healthz answers 200 once the solvers are warm, 503 starting before (the port opens at once); any other outcome is a failure.
 HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \
     CMD ["python", "-c", "import http.client, sys; c = http.client.HTTPConnection('127.0.0.1', 8000, timeout=4); c.request('GET', '/healthz'); sys.exit(c.getresponse().status != 200)"]
 

@@ -7,20 +7,23 @@ routes receive them through ``api.deps`` (``Depends``), so a test replaces eithe
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import time
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 from fastapi_offline import FastAPIOffline
 from starlette.concurrency import run_in_threadpool
 
 import planner
+from api.deps import wait_until_warm
 from api.errors import install_error_handlers
 from api.routes import ROUTERS
 from api.settings import SETTINGS, Settings
 from api.workers import ARRIVAL_KEY, SolverPool
+from planner.schema import urdf_builds_deferred
 
 logger = logging.getLogger("api")
 
@@ -98,8 +101,37 @@ class ArrivalTime:
         await self.app(scope, receive, send)
 
 
+class DeferredURDFBuilds:
+    """Pure-ASGI middleware: every request runs in ``planner.schema.urdf_builds_deferred()``, so a URDF robot in a body is
+    validated for its shape and size only here and built (parsed by Pinocchio) in a solver worker, never in the server process."""
+
+    def __init__(self, app) -> None:
+        self.app = app
+
+    async def __call__(self, scope, receive, send) -> None:
+        with urdf_builds_deferred():
+            await self.app(scope, receive, send)
+
+
+async def warm_up_service(app: FastAPI, pool: SolverPool, warm: asyncio.Event) -> None:
+    """The start-up warm-up, in threads: the compiled kernels and QP plugins (``planner.warm_up``), then the solver
+    pool's workers; then ``app.state.ready`` (``/healthz`` 200). ``warm`` is set either way: the POSTs held for it go on."""
+    try:
+        await run_in_threadpool(planner.warm_up)
+        await run_in_threadpool(pool.start)
+        app.state.ready = True
+    except Exception:
+        app.state.warm_up_failed = True
+        logger.exception("the start-up warm-up failed: /healthz answers 503 degraded; requests are served, compiling on first use")
+    finally:
+        warm.set()
+
+
 def create_app(settings: Settings = SETTINGS) -> FastAPI:
-    """A configured application: lifespan warm-up, routers, error handlers, body cap."""
+    """A configured application: lifespan warm-up, routers, error handlers, body cap.
+
+    The warm-up runs in the background of the lifespan, so the server binds and answers at once: ``/healthz`` says
+    503 ``starting`` until it is done, GETs are served, and POSTs wait for it (``api.deps.wait_until_warm``)."""
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -108,16 +140,21 @@ def create_app(settings: Settings = SETTINGS) -> FastAPI:
         limit_repeated_logs()  # here: in every server process, after uvicorn has configured logging
         for note in settings.effective_caps()[1]:
             logger.info("%s", note)
-        app.state.ready = False
+        app.state.ready = app.state.warm_up_failed = False
         pool = app.state.solver_pool
+        warming = None
         if settings.warm_up:
-            await run_in_threadpool(planner.warm_up)
-            await run_in_threadpool(pool.start)
-        app.state.ready = True
+            app.state.warm = asyncio.Event()
+            warming = asyncio.create_task(warm_up_service(app, pool, app.state.warm))
+        else:
+            app.state.ready = True
         try:
             yield
         finally:
             app.state.ready = False
+            if warming is not None:
+                await warming  # its threads cannot be stopped; the pool closes after its start
+            app.state.warm = None
             app.state.solver_pool = new_pool(settings)  # a later lifespan (another TestClient) starts afresh
             await run_in_threadpool(pool.close)
 
@@ -128,12 +165,15 @@ def create_app(settings: Settings = SETTINGS) -> FastAPI:
         lifespan=lifespan,
         max_body_size=settings.max_body_bytes,
         debug=False,
+        dependencies=[Depends(wait_until_warm)],
     )
     app.state.settings = settings
-    app.state.ready = False
+    app.state.ready = app.state.warm_up_failed = False
+    app.state.warm = None  # an asyncio.Event while a lifespan's warm-up runs
     app.state.solver_pool = new_pool(settings)  # starts its workers on first use if no lifespan runs
     if settings.cors_origin_list:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origin_list, allow_methods=["GET", "POST"], allow_headers=["content-type"])
+    app.add_middleware(DeferredURDFBuilds)
     app.add_middleware(ArrivalTime)  # added last: the outermost of the app's own middleware
     for router in ROUTERS:
         app.include_router(router)

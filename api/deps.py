@@ -7,12 +7,14 @@ request's deadline, counted from its arrival, and is cancelled when the client d
 
 from __future__ import annotations
 
+import asyncio
+import time
 from typing import Annotated, Any
 
 from fastapi import Depends, Request
 
 from api.settings import Settings
-from api.workers import ARRIVAL_KEY, SolverPool
+from api.workers import ARRIVAL_KEY, ServiceStarting, SolverPool
 
 
 def get_settings(request: Request) -> Settings:
@@ -38,6 +40,24 @@ class WorkerRun:
 
 def get_worker_run(request: Request, pool: Annotated[SolverPool, Depends(get_pool)]) -> WorkerRun:
     return WorkerRun(request, pool)
+
+
+async def wait_until_warm(request: Request) -> None:
+    """Every route's dependency: while the lifespan's warm-up runs (``app.state.warm``, an asyncio.Event), a POST waits
+    for it, at most until its deadline (PLANNER_REQUEST_DEADLINE_S from arrival), then ServiceStarting (503, Retry-After).
+    GETs (the page, docs, problems, robots, limits, /healthz) need no solver and never wait."""
+    warm = getattr(request.app.state, "warm", None)
+    if warm is None or warm.is_set() or request.method in ("GET", "HEAD"):
+        return
+    deadline_s = request.app.state.settings.request_deadline_s
+    waited_s = time.monotonic() - request.scope.get(ARRIVAL_KEY, time.monotonic())
+    try:
+        await asyncio.wait_for(warm.wait(), max(0.0, deadline_s - waited_s))
+    except TimeoutError:
+        raise ServiceStarting(
+            f"the service is still starting (compiling its kernels, starting its solver workers) after the request's deadline of "
+            f"{deadline_s:g} s (PLANNER_REQUEST_DEADLINE_S); retry shortly: GET /healthz answers 200 once it is ready"
+        ) from None
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]

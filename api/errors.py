@@ -4,6 +4,7 @@
 |---|---|
 | request validation (FastAPI/pydantic: types, NaN/Infinity, cross-field rules, broken JSON) | 422 |
 | ``planner.InvalidProblem``, ``InfeasibleProblem``, ``ShapeNotSupported``, ``SolverFailure`` | 422 |
+| ``InputCrashedSolver`` (the input made the solver process die on two fresh workers: deterministic, not retried) | 422 |
 | ``planner.SolverTimeout`` | 503 (Retry-After) |
 | body over ``max_body_size`` | 413, same JSON shape, with the size and the cap |
 | a body that is not UTF-8, or nested too deeply to parse (FastAPI: 400) | 422, like broken JSON |
@@ -38,7 +39,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from planner import InfeasibleProblem, InvalidProblem, PlannerError, SolverFailure, SolverTimeout
-from planner.errors import ShapeNotSupported
+from planner.errors import InputCrashedSolver, ShapeNotSupported
 from planner.families import PlanProblem
 from planner.messages import MAX_SHOWN_CHARS, bounded_text, clear_errors
 from planner.min_time.schema import MinTimeRequest
@@ -46,6 +47,7 @@ from planner.min_time.schema import MinTimeRequest
 logger = logging.getLogger("api")
 
 PLANNER_ERROR_STATUS: dict[type[PlannerError], int] = {
+    InputCrashedSolver: 422,
     InvalidProblem: 422,
     InfeasibleProblem: 422,
     ShapeNotSupported: 422,
@@ -65,6 +67,8 @@ MAX_LOC_PARTS = 32
 BODY_CAP_ENV = "PLANNER_MAX_BODY_BYTES"
 REQUEST_MODELS = {"/v1/min-time": MinTimeRequest}
 """The request model of a path, for the validation messages (default ``PlanProblem``)."""
+ROOT_EXAMPLES = {"/v1/batch": '{"kind": "plan", "items": [{"method": "cubic_spline", ...}, ...], "fields": [...]} (kind and fields optional)'}
+"""The body a path's 422 shows when the body is no JSON object (default: a plan body)."""
 
 
 class _TooLarge(Exception):
@@ -180,6 +184,14 @@ def validation_errors_for(request: Request, error: RequestValidationError) -> li
     for entry in shown:
         if entry.get("type") == "json_invalid":
             entry["msg"] = _json_decode_message(entry, error.body)
+        elif (
+            tuple(entry.get("loc", ())) == ("body",)
+            and request.url.path in ROOT_EXAMPLES
+            and str(entry.get("msg")).startswith("the body must be")
+            and not isinstance(entry.get("input"), (bytes, bytearray))
+        ):
+            shown_as = str(entry["msg"]).rpartition(", not ")[2] if ", not " in str(entry["msg"]) else ""
+            entry["msg"] = f"the body must be a JSON object such as {ROOT_EXAMPLES[request.url.path]}" + (f", not {shown_as}" if shown_as else "")
         elif tuple(entry.get("loc", ())) == ("body",) and isinstance(entry.get("input"), (bytes, bytearray)):
             entry["msg"] = (
                 f"the body was not read as JSON (Content-Type: {bounded_text(content_type or 'none', MAX_SHOWN_CHARS)}): "

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 import orjson
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 
 from planner.contract import orjson_default
@@ -58,3 +59,26 @@ def wants_csv(accept: str | None) -> bool:
         return False
     json = max((best[m] for m in ("application/json", "application/*", "*/*") if m in best), default=(0.0, 0))
     return csv > json
+
+
+def asks_for_csv(format: str | None, accept: str | None) -> bool:
+    """True when a request asks for CSV: ``?format=csv``, or no ``format`` and an Accept header that prefers
+    text/csv (wants_csv); ``?format=json`` answers JSON whatever Accept says."""
+    return format == "csv" or (format is None and wants_csv(accept))
+
+
+def refuse_csv(format: str | None, endpoint: str, reason: str) -> None:
+    """Raise the 422 of an endpoint that has no CSV form, at ``format`` (query) or, when only the Accept header
+    asked, at ``accept`` (header): reason says why, and the message how to get the data."""
+    loc = ("query", "format") if format == "csv" else ("header", "accept")
+    raise RequestValidationError(
+        [
+            {
+                "loc": loc,
+                "msg": f"{endpoint} has no CSV form ({reason}): ask for JSON (leave format out, or format=json), "
+                "or for one motion's samples as CSV use POST /v1/plan?format=csv",
+                "type": "csv_not_available",
+                "input": format if format == "csv" else "text/csv",
+            }
+        ]
+    )

@@ -27,6 +27,7 @@ SERVICE_LIMITS = (
     "solver_worker_max_tasks",
     "inprocess_max_knots_x_joints",
     "inprocess_max_sample_values",
+    "inprocess_max_robot_samples",
     "max_connections",
     "timeout_request_head_s",
     "timeout_keep_alive_s",
@@ -69,6 +70,12 @@ class Settings(EnvironmentSettings):
         "without the deadline's process hop.",
     )
     inprocess_max_sample_values: int = Field(200_000, description="Plan requests up to this many samples x joints run in the server process.")
+    inprocess_max_robot_samples: int = Field(
+        500,
+        ge=0,
+        description="Plan requests with a catalogue or DH robot run in the server process up to this many sample instants: each one "
+        "costs a forward kinematics, a Jacobian and its SVD (about 0.05-0.1 ms); more go to a solver worker. A URDF robot always does.",
+    )
     cors_origins: str = Field("", description="Comma-separated origins allowed by CORS; empty: no CORS headers at all.")
     max_connections: int = Field(
         1000,

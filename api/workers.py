@@ -24,7 +24,8 @@ How a request is served (``SolverPool.run_async``; ``run`` is the same for a pla
   the slot either keeps a worker it knows to be healthy or kills it and starts a replacement; an idle
   slot checks its worker every ``IDLE_CHECK_S``, so a worker that dies between requests is replaced before
   the next one arrives. A replacement that cannot start is retried with back-off and the slot reported
-  down: ``status()`` feeds ``/healthz``.
+  down: ``status()`` feeds ``/healthz``. A task whose worker dies under it runs once more on a fresh worker; if that
+  one dies too, the input itself kills the solver (a native crash, memory): the answer is ``InputCrashedSolver`` (422).
 
 Workers come from a ``forkserver`` that has imported the planner once, so a replacement is ready in
 about 0.1-0.3 s (a fork plus the warm-up) rather than the seconds of a fresh interpreter. ``join`` after
@@ -48,6 +49,7 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 from planner import PlannerError, SolverTimeout
+from planner.errors import InputCrashedSolver
 
 logger = logging.getLogger("api.workers")
 
@@ -107,6 +109,12 @@ class RequestDeadlineExceeded(SolverTimeout):
     """The request ran past its hard deadline; its worker was killed. 503."""
 
     kind = "request_deadline"
+
+
+class ServiceStarting(WorkerUnavailable):
+    """The server process is still warming up (compiled kernels, solver workers) and its request's deadline passed waiting. 503."""
+
+    kind = "service_starting"
 
 
 class RequestCancelled(WorkerUnavailable):
@@ -387,7 +395,8 @@ class _Job:
         self.slot: _Slot | None = None
         self.cancel_reason: str | None = None
         self.deaths = 0
-        """Workers that died under this job: the first death requeues it (tasks are pure computations), the second answers 503."""
+        """Workers that died under this job: the first death requeues it (tasks are pure computations), the second is the
+        input's own failure (InputCrashedSolver, 422)."""
 
     def settle(self, result: Any = None, error: BaseException | None = None) -> None:
         """Give the job its answer or error; the first call wins."""
@@ -405,6 +414,15 @@ class _Broken(Exception):
     def __init__(self, error: BaseException, died: bool = False) -> None:
         super().__init__(str(error))
         self.error, self.died = error, died
+
+
+def _input_crashed(code: int | None) -> InputCrashedSolver:
+    """The error of a task whose worker died under it twice (exit code ``code`` of the second): 422, no retry."""
+    how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+    return InputCrashedSolver(
+        f"the input made the solver process die ({how}) on two fresh solver workers, so sending it again fails the same way: check "
+        "the robot model (a URDF's size, depth and link and joint counts: GET /v1/limits) and the problem's size (knots, joints, samples)"
+    )
 
 
 class _NotDelivered(Exception):
@@ -507,6 +525,13 @@ class _Slot:
                     worker.process.exitcode,
                 )
                 outcome, not_run = {}, broken.error
+            elif broken.died and not pool._closed and worker.process.exitcode is not None:  # a second fresh worker died on it: the input's fault
+                logger.warning(
+                    "solver worker %s died under the same task again (exit code %s): answered as the input's error",
+                    worker.process.pid,
+                    worker.process.exitcode,
+                )
+                outcome = {"error": _input_crashed(worker.process.exitcode)}
             self._drop_worker()
         except BaseException as error:  # a failure of the exchange itself: the pipe's state is unknown
             logger.exception("solver slot %s: the exchange with worker %s failed", self.index, worker.process.pid)

@@ -3,6 +3,7 @@
     .venv/bin/python bench/bench_load.py [--duration 60] [--workers 1 2] [--clients 16]
     .venv/bin/python bench/bench_load.py --duration 5          # smoke run
     .venv/bin/python bench/bench_load.py --mode heavy [--heavy 60] [--rounds 3] [--deadline 2]
+    .venv/bin/python bench/bench_load.py --mode robot [--rounds 3]
 
 Mixed (default): 16 concurrent keep-alive clients for 60 s, the worked problems mixed with ~5% bad bodies,
 for each ``--workers`` count; prints requests/s, p50/p99 latency, errors (valid requests not answered 200,
@@ -14,6 +15,13 @@ deadline arrive at once, ``--rounds`` times, while two keep-alive clients (proce
 cheap seed plans, timed from the first burst to the end of the last. Prints the heavy answers by status,
 the latest 503 after its request was sent (bar: deadline + 1 s) and the cheap plans' p50/p99 (bar: p99
 <= 250 ms); exit code 1 if a bar is missed.
+
+``--mode robot`` (robot work stays off the event loop): ``--rounds`` bursts of 6 heavy robot plans (a 2-joint DH
+robot's quintic at 100,000 samples: forward kinematics, Jacobian and SVD per sample) and the 2 large URDF bodies of
+the hardening review (a 1.1 MB star of 6,500 revolute joints, a 566 KB chain of 5,000 fixed joints), while two
+keep-alive clients post cheap seed plans and a third process polls ``/healthz`` every 50 ms. Prints the heavy
+answers by status, the cheap plans' p50/p99 (bar: p99 <= 250 ms) and the slowest ``/healthz`` (bar: <= 0.5 s);
+exit code 1 if a bar is missed or the server stopped answering.
 """
 
 from __future__ import annotations
@@ -202,6 +210,152 @@ def run_heavy(port: int, heavy: int, deadline_s: float, rounds: int) -> dict:
     }
 
 
+ROBOT_PLAN = {
+    "method": "quintic",
+    "times": [0, 2],
+    "start": {"position": [0.0, 0.0]},
+    "goal": {"position": [1.0, -0.5]},
+    "samples": 100_000,
+    "robot": {"dh": {"joints": [{"type": "revolute", "a": 1.0}, {"type": "revolute", "a": 0.8}]}},
+}
+"""A 2-joint planar arm's quintic sampled 100,000 times: each sample costs a forward kinematics, a Jacobian and an
+SVD for the task-space report (about 5 s in all here)."""
+HEALTHZ_BAR_S = 0.5
+HEALTHZ_POLL_S = 0.05
+
+
+def star_urdf(joints: int = 6_500) -> str:
+    """A URDF star: ``joints`` revolute joints from one base link (about 1.1 MB for 6,500)."""
+    parts = ['<robot name="star"><link name="base"/>']
+    for i in range(joints):
+        parts.append(
+            f'<link name="l{i}"/><joint name="j{i}" type="revolute"><parent link="base"/><child link="l{i}"/>'
+            f'<origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="2"/></joint>'
+        )
+    return "".join(parts) + "</robot>"
+
+
+def chain_urdf(links: int = 5_000) -> str:
+    """A URDF chain of ``links`` fixed joints a{i} -> a{i+1} (about 566 KB for 5,000): deep enough to overflow a recursive parser."""
+    parts = ['<robot name="chain"><link name="a0"/>']
+    for i in range(links):
+        parts.append(f'<link name="a{i + 1}"/><joint name="f{i}" type="fixed"><parent link="a{i}"/><child link="a{i + 1}"/></joint>')
+    return "".join(parts) + "</robot>"
+
+
+def robot_bodies() -> list[tuple[str, bytes]]:
+    """The heavy requests of ``--mode robot``: 6 heavy robot plans and the 2 large URDF bodies."""
+    one_joint = {"method": "quintic", "times": [0, 1], "start": {"position": [0.0]}, "goal": {"position": [1.0]}}
+    star = {**one_joint, "robot": {"urdf": star_urdf(), "tip": "l0"}}
+    chain = {**one_joint, "robot": {"urdf": chain_urdf(), "tip": "a5000"}}
+    return [("/v1/plan", json.dumps(ROBOT_PLAN).encode())] * 6 + [("/v1/plan", json.dumps(star).encode()), ("/v1/plan", json.dumps(chain).encode())]
+
+
+def _healthz_poller(base_url: str, done, results) -> None:
+    """Poll /healthz every HEALTHZ_POLL_S until ``done``; the latencies [s] (or error names) go to ``results``."""
+    mine = []
+    with httpx.Client(base_url=base_url, timeout=30) as http:
+        while not done.is_set():
+            started = time.perf_counter()
+            try:
+                status = http.get("/healthz").status_code
+            except httpx.HTTPError as error:
+                status = type(error).__name__
+            mine.append((time.perf_counter() - started, status))
+            time.sleep(HEALTHZ_POLL_S)
+    results.put(mine)
+
+
+def run_robot(port: int, rounds: int) -> dict:
+    """``rounds`` bursts of the robot bodies at once (one connection each), cheap plans and /healthz timed throughout."""
+    import multiprocessing
+
+    base_url = f"http://127.0.0.1:{port}"
+    heavy = robot_bodies()
+    outcomes: list[tuple[str, object, float]] = []
+    lock = threading.Lock()
+    context = multiprocessing.get_context("fork")
+    measuring, done, results, health = context.Event(), context.Event(), context.Queue(), context.Queue()
+    go = threading.Barrier(len(heavy) + 1)
+
+    def heavy_client(index: int) -> None:
+        endpoint, body = heavy[index]
+        label = "robot plan" if index < 6 else ("urdf star" if index == 6 else "urdf chain")
+        with httpx.Client(base_url=base_url, timeout=120, headers={"content-type": "application/json"}) as http:
+            for _ in range(rounds):
+                go.wait()
+                started = time.perf_counter()
+                try:
+                    status = http.post(endpoint, content=body).status_code
+                except httpx.HTTPError as error:
+                    status = type(error).__name__
+                with lock:
+                    outcomes.append((label, status, time.perf_counter() - started))
+                go.wait()
+
+    cheap_processes = [
+        context.Process(target=_cheap_client, args=(base_url, i, measuring, done, results), daemon=True) for i in range(HEAVY_CHEAP_CLIENTS)
+    ]
+    poller = context.Process(target=_healthz_poller, args=(base_url, done, health), daemon=True)
+    heavy_threads = [threading.Thread(target=heavy_client, args=(i,), daemon=True) for i in range(len(heavy))]
+    for worker in [*cheap_processes, poller, *heavy_threads]:
+        worker.start()
+    time.sleep(1.0)
+    first_burst = time.perf_counter()
+    measuring.set()
+    for _ in range(rounds):
+        go.wait()
+        go.wait()
+    elapsed = time.perf_counter() - first_burst
+    done.set()
+    cheap = [row for _ in cheap_processes for row in results.get(timeout=60)]
+    polls = health.get(timeout=60)
+    for worker in [*cheap_processes, poller, *heavy_threads]:
+        worker.join(timeout=60)
+    latencies = sorted(latency for _, latency, _ in cheap)
+    by_kind: dict[str, int] = {}
+    for label, status, _ in outcomes:
+        by_kind[f"{label} {status}"] = by_kind.get(f"{label} {status}", 0) + 1
+    return {
+        "heavy": len(outcomes),
+        "elapsed_s": elapsed,
+        "by_kind": by_kind,
+        "slowest_heavy_s": max((t for _, _, t in outcomes), default=float("nan")),
+        "cheap": len(latencies),
+        "cheap_p50_ms": 1e3 * statistics.median(latencies) if latencies else float("nan"),
+        "cheap_p99_ms": 1e3 * latencies[min(len(latencies) - 1, int(0.99 * len(latencies)))] if latencies else float("nan"),
+        "cheap_errors": [status for _, _, status in cheap if status != 200],
+        "healthz": len(polls),
+        "healthz_max_s": max((t for t, _ in polls), default=float("nan")),
+        "healthz_errors": [status for _, status in polls if status != 200],
+    }
+
+
+def main_robot(args) -> int:
+    with running_server(workers=1) as live:
+        result = run_robot(live.port, args.rounds)
+    heavy = len(robot_bodies())
+    print(
+        f"{args.rounds} x ({heavy - 2} robot plans of 100,000 samples + 2 large URDF bodies) at once, {HEAVY_CHEAP_CLIENTS} cheap seed-plan clients, "
+        f"/healthz every {1e3 * HEALTHZ_POLL_S:g} ms (cpu count {os.cpu_count()}; clients and server share the machine)"
+    )
+    print(f"  heavy answers: {result['by_kind']} in {result['elapsed_s']:.1f} s; slowest {result['slowest_heavy_s']:.2f} s")
+    statuses = [key.rsplit(" ", 1)[1] for key in result["by_kind"]]
+    answered = result["heavy"] == args.rounds * heavy and all(status.isdigit() and status != "500" for status in statuses)
+    cheap_ok = result["cheap_p99_ms"] <= 1e3 * CHEAP_P99_BAR_S and not result["cheap_errors"]
+    health_ok = result["healthz_max_s"] <= HEALTHZ_BAR_S and not result["healthz_errors"]
+    print(
+        f"  cheap plans: {result['cheap']} requests, p50 {result['cheap_p50_ms']:.1f} ms, p99 {result['cheap_p99_ms']:.1f} ms "
+        f"(bar p99 <= {1e3 * CHEAP_P99_BAR_S:g} ms) {'ok' if cheap_ok else 'MISSED'}"
+        f"{'; errors ' + str(result['cheap_errors'][:5]) if result['cheap_errors'] else ''}"
+    )
+    print(
+        f"  /healthz: {result['healthz']} polls, slowest {1e3 * result['healthz_max_s']:.0f} ms (bar <= {1e3 * HEALTHZ_BAR_S:g} ms) "
+        f"{'ok' if health_ok else 'MISSED'}{'; errors ' + str(result['healthz_errors'][:5]) if result['healthz_errors'] else ''}"
+    )
+    return 0 if answered and cheap_ok and health_ok else 1
+
+
 def main_heavy(args) -> int:
     env = {"PLANNER_REQUEST_DEADLINE_S": f"{args.deadline:g}"}
     with running_server(env=env, workers=1) as live:
@@ -235,9 +389,14 @@ def main() -> int:
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="uvicorn worker counts to run, one after the other (default 1 2)")
     parser.add_argument("--clients", type=int, default=16, help="concurrent keep-alive clients (default 16)")
     parser.add_argument("--max-requests", type=int, default=200_000, help="stop after this many requests in total")
-    parser.add_argument("--mode", choices=["mixed", "heavy"], default="mixed", help="mixed: the seed load (default); heavy: admission control")
+    parser.add_argument(
+        "--mode",
+        choices=["mixed", "heavy", "robot"],
+        default="mixed",
+        help="mixed: the seed load (default); heavy: admission control; robot: heavy robot plans and large URDF bodies beside cheap plans",
+    )
     parser.add_argument("--heavy", type=int, default=60, help="--mode heavy: heavy min-time requests sent at once (default 60)")
-    parser.add_argument("--rounds", type=int, default=3, help="--mode heavy: bursts, one after the other (default 3)")
+    parser.add_argument("--rounds", type=int, default=3, help="--mode heavy or robot: bursts, one after the other (default 3)")
     parser.add_argument(
         "--deadline", type=float, default=2.0, help="--mode heavy: PLANNER_REQUEST_DEADLINE_S of the server (default 2, below one heavy request)"
     )
@@ -246,6 +405,10 @@ def main() -> int:
         if not (1 <= args.heavy <= 500 and 0 < args.deadline <= 120 and 1 <= args.rounds <= 20):
             parser.error("--heavy must be in [1, 500], --deadline in (0, 120] s and --rounds in [1, 20]")
         return main_heavy(args)
+    if args.mode == "robot":
+        if not 1 <= args.rounds <= 20:
+            parser.error("--rounds must be in [1, 20]")
+        return main_robot(args)
     if not 0 < args.duration <= 600:
         parser.error("--duration must be in (0, 600] s")
 

@@ -133,6 +133,71 @@ def position_range(trajectory: PiecewisePolynomial) -> PositionRange:
     return PositionRange(*out)
 
 
+KNOT_WINDOW = 1e-4
+"""An extreme this close to a break (a fraction of the longer adjacent segment) may be that knot: a velocity root of
+multiplicity r there is found some eps^(1/r) away (1.5e-8 for the double root of a rest-to-rest end)."""
+KNOT_AGREEMENT = 1e-12
+"""... and is, when its value agrees with the knot's within this fraction of the joint's position scale (rounding)."""
+
+
+def knot_extremes(extremes: PositionRange, breaks: np.ndarray, positions: np.ndarray) -> PositionRange:
+    """The extremes with the knots' own values and instants where an extreme is a knot.
+
+    breaks: (m+1,) [s]; positions: (m+1, dof) the positions at the breaks (the body's own values where it gives
+    them, planner.plan.exact_states). An extreme within KNOT_WINDOW of a break whose value agrees with the knot's
+    within KNOT_AGREEMENT is that knot: its value and its break exactly (the root found beside a rest-to-rest end
+    reads 9.99999999999996 at 1.99999997 for a goal of 10 at 2). A knot beyond an extreme (the body's value past
+    the evaluated polynomial's) is the extreme. Ties keep the earliest instant."""
+    m = breaks.size - 1
+    if m < 1:
+        return extremes
+    intervals = np.diff(breaks)
+    window = KNOT_WINDOW * np.maximum(np.append(intervals, 0.0), np.insert(intervals, 0, 0.0))  # (m+1,) the longer neighbour
+    scale = np.maximum(np.abs(positions).max(axis=0), np.maximum(np.abs(extremes.minimum), np.abs(extremes.maximum)))
+    joints = np.arange(positions.shape[1])
+    out = []
+    for sign, value, at in ((-1.0, extremes.minimum, extremes.minimum_time), (1.0, extremes.maximum, extremes.maximum_time)):
+        right = np.searchsorted(breaks, at).clip(1, m)
+        nearest = np.where(at - breaks[right - 1] <= breaks[right] - at, right - 1, right)
+        knot = positions[nearest, joints]
+        snap = (np.abs(at - breaks[nearest]) <= window[nearest]) & (np.abs(value - knot) <= KNOT_AGREEMENT * scale)
+        value, at = np.where(snap, knot, value), np.where(snap, breaks[nearest], at)
+        extreme_knot = (sign * positions).argmax(axis=0)  # the earliest knot of the largest (smallest) position
+        best = positions[extreme_knot, joints]
+        beyond = sign * best > sign * value
+        out += [np.where(beyond, best, value), np.where(beyond, breaks[extreme_knot], at)]
+    return PositionRange(*out)
+
+
+def knot_peaks(peak: dict, breaks: np.ndarray, states: np.ndarray) -> dict:
+    """The velocity and acceleration peaks with the end states' own values and instants where a peak is at an end
+    (as knot_extremes for positions): a peak within KNOT_WINDOW of the first or last break whose value agrees with
+    that end's within KNOT_AGREEMENT of its size is the end's value (a given start velocity of 1.6236629, not the
+    1.6236628999999998 the polynomial gives) at the break exactly, and an end state larger in magnitude than the peak
+    is the peak. Only the ends: there the knot states hold the body's given values; at interior breaks they are the
+    polynomial's own, as the candidates. The jerk has no knot states and is kept. peak: as from peaks; breaks (m+1,)
+    [s]; states (>=3, m+1, dof) the knot states (planner.plan.exact_states). Plain floats: a few per joint."""
+    m = breaks.size - 1
+    if m < 1:
+        return peak
+    first, last = float(breaks[0]), float(breaks[-1])
+    windows = (KNOT_WINDOW * float(breaks[1] - breaks[0]), KNOT_WINDOW * float(breaks[-1] - breaks[-2]))
+    ends = states[1:3, :: max(m, 1)].tolist()  # [velocity, acceleration][first, last][joint]
+    out = dict(peak)
+    for row, quantity in enumerate(("velocity", "acceleration")):
+        values, instants = list(peak[quantity][0]), list(peak[quantity][1])
+        for j, (value, at) in enumerate(zip(values, instants)):
+            for end, (instant, window) in enumerate(((first, windows[0]), (last, windows[1]))):
+                state = ends[row][end][j]
+                if abs(at - instant) <= window and abs(value - state) <= KNOT_AGREEMENT * abs(value):
+                    value, at = state, instant
+                elif abs(state) > abs(value):
+                    value, at = state, instant
+            values[j], instants[j] = value, at
+        out[quantity] = (values, instants)
+    return out
+
+
 def position_violations(extremes: PositionRange, bounds: np.ndarray) -> list[Violation]:
     """The position violations of a motion with these extremes against bounds (2, dof) [min; max]: the
     minimum below min or the maximum above max by more than planner.limits.position_slack (at the motion's

@@ -11,8 +11,10 @@ Each item is ``{"id", "status": "ok", "result": {...}}`` or ``{"id", "status": "
 (``kind="plan"``: ``planner.plan(body)``; ``"min-time"``: ``planner.min_time.min_time(body)``; ``"task-plan"``:
 ``planner.task_plan(body).response()``), cut to the top-level keys named in ``fields``; plan fields that need
 no samples (SUMMARY_KEYS) are built without sampling the trajectory at all. A body may
-carry an ``id`` (a string or an integer, removed before planning); without one its id is its index in the
-input (``run_file``: its line number). One bad body is one error item, never a failed batch.
+carry an ``id`` (a string of at most 256 characters or a 64-bit integer, removed before planning); without one
+its id is its index in the input (``run_file``: its line number). Ids are unique (IdCheck, the same rule in
+POST /v1/batch): a bad or repeated id refuses the batch, naming both items. Otherwise one bad body is one error
+item, never a failed batch.
 
 How it runs (docs/batch.md has the measurements behind each choice):
 
@@ -27,7 +29,9 @@ How it runs (docs/batch.md has the measurements behind each choice):
 - **Streaming.** At most ``WINDOW_PER_THREAD`` chunks per worker thread are in flight, counted from the
   oldest one not yet handed back, so memory is bounded whatever the batch's length.
 - **Faults.** A worker that dies loses its chunks; the scheduler runs them again elsewhere (up to its
-  ``allowed-failures``). A chunk that still fails yields its items as ``not_run`` errors.
+  ``allowed-failures``, LOCAL_ALLOWED_FAILURES on a local cluster). A chunk whose workers all died is split
+  (SPLIT_PIECES) and its pieces run again, down to the one item that kills them, which gets an
+  ``input_crashed_solver`` error (as on the service's solver pool); every other item its result.
 - **Workers.** BLAS is pinned to one thread in every worker process (``threadpoolctl``; Dask's nannies
   also set ``OMP_NUM_THREADS=1`` and the like before starting them), and each worker warms the planner once.
 """
@@ -53,7 +57,7 @@ from typing import Any
 import orjson
 
 from .contract import orjson_default
-from .errors import InvalidProblem, PlannerError, SolverTimeout
+from .errors import InputCrashedSolver, InvalidProblem, PlannerError, SolverTimeout
 from .messages import bounded_text
 
 KINDS: dict[str, tuple[str, str, bool]] = {
@@ -228,6 +232,91 @@ def item_id(default: Any, body: Any) -> tuple[Any, Any, str | None]:
     if isinstance(given, str) or (isinstance(given, int) and not isinstance(given, bool)):
         return given, rest, None
     return default, rest, f"id must be a string or an integer, got {type(given).__name__}; this item's id is its position, {default!r}"
+
+
+MAX_ID_CHARS = 256
+"""Longest string ``id``."""
+ID_RANGE = 2**63
+"""An integer ``id`` is in [-2**63, 2**63)."""
+
+
+def id_problem(value: Any) -> str | None:
+    """Why ``value`` cannot be an item's own ``id`` (a string of at most MAX_ID_CHARS characters or a 64-bit
+    integer), or None."""
+    if isinstance(value, bool) or not isinstance(value, (int, str)):
+        return f"id must be a string or an integer, got {type(value).__name__}"
+    if isinstance(value, int) and not -ID_RANGE <= value < ID_RANGE:
+        return f"id must be a 64-bit integer (in [-2**63, 2**63)), got one of {len(str(abs(value)))} digits"
+    if isinstance(value, str) and len(value) > MAX_ID_CHARS:
+        return f"id must be at most {MAX_ID_CHARS} characters, got {len(value)}"
+    return None
+
+
+class IdCheck:
+    """The one id rule of every batch (``planner.batch``, ``planner batch``, POST /v1/batch), applied as the input
+    is read: an item's id is its own ``id`` (``id_problem``), else its position (``first`` for the first item: its
+    line number in a file, its index in a list); ids are unique, so two items of one id refuse the batch: two equal
+    ``id`` values, or an integer ``id`` equal to the position of an item that has none.
+
+    ``problem(position, body)`` -> the reason the item's id is refused (naming both positions), or None; ``name``
+    turns a position into its name in messages ("line 3", "items[3]"). Memory: the explicit ids only."""
+
+    def __init__(self, first: int, name: Callable[[int], str]) -> None:
+        self.first, self.name = first, name
+        self.explicit: dict[Any, int] = {}
+        """Each explicit id -> the position of its item."""
+        self.not_defaults: set[int] = set()
+        """Positions read that do not have their position as id: items with an explicit id, blank lines."""
+        self.next = first
+
+    def skip(self, position: int) -> None:
+        """A position without an item (a blank line)."""
+        self.not_defaults.add(position)
+        self.next = position + 1
+
+    def problem(self, position: int, body: Any) -> str | None:
+        if isinstance(body, (bytes, str)):
+            if (b'"id"' if isinstance(body, bytes) else '"id"') not in body:
+                body = None  # no "id" key written plainly: the common case, not parsed
+            else:
+                try:
+                    body = orjson.loads(body)
+                except orjson.JSONDecodeError:
+                    body = None  # the item's own error (invalid_json), with its position as id
+        for skipped in range(self.next, position):  # positions never given (lines the caller skipped)
+            self.not_defaults.add(skipped)
+        self.next = position + 1
+        here = self.name(position)
+        if not isinstance(body, dict) or "id" not in body:
+            owner = self.explicit.get(position)
+            if owner is not None:
+                return f"{here} has no id, so its id is its position {position}, which is also the id of {self.name(owner)}; {self._fix()}"
+            return None
+        given = body["id"]
+        reason = id_problem(given)
+        if reason is not None:
+            return f"{here}: {reason}"
+        self.not_defaults.add(position)
+        owner = self.explicit.get(given)
+        if owner is not None:
+            return f"{here} has id {bounded_text(repr(given), 80)}, which is also the id of {self.name(owner)}; {self._fix()}"
+        if isinstance(given, int) and self.first <= given < position and given not in self.not_defaults:
+            return f"{here} has id {given}, which is also the id of {self.name(given)} (an item without an id has its position as id); {self._fix()}"
+        self.explicit[given] = position
+        return None
+
+    @staticmethod
+    def _fix() -> str:
+        return "every item's id must be unique (it is how results are matched to inputs and how --resume skips them): give one of them another id"
+
+    def check(self, position: int, body: Any, loc: tuple, where: str = "") -> None:
+        """``problem``, raised as InvalidProblem (type duplicate_id or invalid_id, at ``loc``; ``where``: the input's
+        name, put before the message)."""
+        reason = self.problem(position, body)
+        if reason is not None:
+            kind = "duplicate_id" if "also the id of" in reason else "invalid_id"
+            reason = f"{where}: {reason}" if where else reason
+            raise InvalidProblem(reason, errors=[{"loc": loc, "msg": reason, "type": kind}])
 
 
 def parse_line(line: bytes | str) -> Any:
@@ -435,10 +524,63 @@ def run_chunk(
 
 
 def machine_workers() -> int:
-    """Worker processes for a LocalCluster on this machine: one per usable core (cgroup limits included)."""
-    from distributed.system import CPU_COUNT
+    """Worker processes for a local cluster on this machine: one per usable core (CPU affinity and cgroup quotas
+    included: ``dask.system.cpu_count``, else the cores this process may run on)."""
+    try:
+        from dask.system import cpu_count
+    except ImportError:  # dask moved it: the cores this process may run on
+        counter = getattr(os, "process_cpu_count", None)  # Python >= 3.13: affinity included
+        if counter is not None:
+            return max(1, counter() or 1)
+        if hasattr(os, "sched_getaffinity"):
+            return max(1, len(os.sched_getaffinity(0)))
+        return max(1, os.cpu_count() or 1)
+    return max(1, int(cpu_count()))
 
-    return max(1, int(CPU_COUNT))
+
+LOCAL_ALLOWED_FAILURES = 1
+"""A local cluster's ``distributed.scheduler.allowed-failures``: a chunk whose worker died twice is split (see
+stream_chunks), so one item that kills its worker costs two worker restarts per split, not four."""
+
+
+def _local_worker_class():
+    """The worker of a local cluster: ``python -m dask spec`` running a nanny and its worker process, started as a
+    command (not forked or spawned from this process), so it never re-imports the caller's ``__main__`` script
+    and a script needs no ``if __name__ == "__main__":`` guard; the nanny restarts a worker process that dies."""
+    import asyncio
+    import json
+
+    from distributed.deploy.subprocess import SubprocessWorker
+
+    class LocalWorkerCommand(SubprocessWorker):
+        async def _start(self) -> None:
+            spec = json.dumps({"cls": "distributed.Nanny", "opts": self.worker_kwargs})
+            environment = {**os.environ, **BLAS_ENVIRONMENT, "PYTHONPATH": os.pathsep.join(path for path in sys.path if path)}
+            command = [sys.executable, "-m", "dask", "spec", self.scheduler, "--spec", spec]
+            self.process = await asyncio.create_subprocess_exec(*command, env=environment, stdin=asyncio.subprocess.DEVNULL)
+
+    return LocalWorkerCommand
+
+
+def local_cluster(workers: int | None = None) -> Any:
+    """A cluster on this machine: a scheduler in this process on 127.0.0.1 and ``workers`` worker commands (default
+    ``machine_workers()``), one thread each, no dashboard; the caller closes it."""
+    import logging
+
+    import dask
+    import distributed
+    from distributed.deploy.spec import SpecCluster
+
+    count = workers or machine_workers()
+    options = {"nthreads": 1, "host": "127.0.0.1", "dashboard": False, "env": dict(BLAS_ENVIRONMENT), "silence_logs": logging.WARNING}
+    options["death_timeout"] = WAIT_FOR_WORKERS_S
+    worker = {"cls": _local_worker_class(), "options": {"worker_kwargs": options}}
+    scheduler = {"cls": distributed.Scheduler, "options": {"host": "127.0.0.1", "port": 0, "dashboard": False, "dashboard_address": None}}
+    settings = {"distributed.scheduler.allowed-failures": LOCAL_ALLOWED_FAILURES, "distributed.scheduler.worker-saturation": 1.0}
+    with dask.config.set(settings):  # read when the scheduler starts, below
+        return SpecCluster(
+            scheduler=scheduler, workers=dict.fromkeys(range(count), worker), worker=worker, silence_logs=logging.WARNING, name="planner-batch"
+        )
 
 
 @contextlib.contextmanager
@@ -450,11 +592,11 @@ def connected(client: Any = None, *, workers: int | None = None, wait_s: float =
     import distributed
 
     owned: list[Any] = []
+    expected_workers = 1
     try:
         if client is None:
-            cluster = distributed.LocalCluster(
-                n_workers=workers or machine_workers(), threads_per_worker=1, processes=True, dashboard_address=None, env=dict(BLAS_ENVIRONMENT)
-            )
+            cluster = local_cluster(workers)
+            expected_workers = len(cluster.worker_spec)  # its worker commands join while they start
             owned.append(cluster)
             client = distributed.Client(cluster)
             owned.append(client)
@@ -472,14 +614,15 @@ def connected(client: Any = None, *, workers: int | None = None, wait_s: float =
                 raise TypeError(f"client must be None, a scheduler address, a distributed.Client or a cluster, got {type(client).__name__}")
             client = distributed.Client(client)
             owned.append(client)
-        if not client.nthreads():
+        if len(client.nthreads()) < expected_workers:
             try:
-                client.wait_for_workers(1, timeout=wait_s)
+                client.wait_for_workers(expected_workers, timeout=wait_s)
             except TimeoutError:
-                raise ClusterUnavailable(
-                    f"the Dask scheduler at {client.scheduler.address} has no worker after {wait_s:g} s; start some with `dask worker {client.scheduler.address}`",
-                    loc=("scheduler",),
-                ) from None
+                if not client.nthreads():  # (a local cluster with some of its workers up: they run the batch)
+                    raise ClusterUnavailable(
+                        f"the Dask scheduler at {client.scheduler.address} has no worker after {wait_s:g} s; start some with `dask worker {client.scheduler.address}`",
+                        loc=("scheduler",),
+                    ) from None
         client.run(prepare_process)
         yield client
     finally:
@@ -500,6 +643,38 @@ class ChunkOutcome:
     failure: str | None = None
 
 
+SPLIT_PIECES = 4
+"""Pieces a chunk that kills its workers is split into (each run again; the one that kills them is split again)."""
+
+
+def split_chunk(chunk: list) -> list[list]:
+    """``chunk`` cut into min(len, SPLIT_PIECES) consecutive pieces of nearly equal size."""
+    count = min(len(chunk), SPLIT_PIECES)
+    size, extra = divmod(len(chunk), count)
+    pieces, start = [], 0
+    for number in range(count):
+        end = start + size + (number < extra)
+        pieces.append(chunk[start:end])
+        start = end
+    return pieces
+
+
+def died_output(item: tuple[Any, Any], error: BaseException) -> ChunkOutput:
+    """The output of a one-item chunk whose workers all died running it: that item's error line (InputCrashedSolver)."""
+    default, body = item
+    identifier = line_id(default, body) if isinstance(body, (bytes, str)) else item_id(default, body)[0]
+    crashed = InputCrashedSolver(
+        bounded_text(
+            "the input made the solver process die: every Dask worker that ran this item alone died "
+            f"({type(error).__name__}: {error}), so sending it again fails the same way: check the robot model "
+            "(a URDF's size, depth and link and joint counts) and the problem's size (knots, joints, samples); "
+            "the other items of its chunk were planned"
+        )
+    )
+    line, status, error_type = _encode_safely(identifier, default, {"id": identifier, "status": "error", "error": error_json(crashed)})
+    return ChunkOutput(count=1, statuses={status: 1}, error_types={error_type: 1}, slowest=[], seconds=0.0, lines=line, nbytes=len(line))
+
+
 class _Sizer:
     """The next chunk's size: fixed, or about TARGET_CHUNK_S of the per-item time the workers report."""
 
@@ -516,7 +691,7 @@ class _Sizer:
         return max(1, min(MAX_CHUNK_ITEMS, round(TARGET_CHUNK_S / max(self.per_item_s, 1e-7))))
 
     def learn(self, output: ChunkOutput) -> None:
-        if output.count:
+        if output.count and output.seconds > 0:
             sample = output.seconds / output.count
             self.per_item_s = sample if self.per_item_s is None else 0.7 * self.per_item_s + 0.3 * sample
 
@@ -536,9 +711,11 @@ def stream_chunks(
 
     part_dir: a directory the workers share with this process: each chunk is written there as a part file
     (``ChunkOutput.part``) instead of being sent back. sizes: if given, each chunk's size is appended (for the
-    benchmarks). A chunk whose task fails (its workers died ``allowed-failures`` times) comes back with
-    ``failure``; with ``time_budget_s``, the chunks not back by then also do, and the items left are sent in
-    chunks marked failed without running."""
+    benchmarks). A chunk whose workers all died (KilledWorker: ``allowed-failures`` + 1 deaths) is split into
+    SPLIT_PIECES run again in its place, down to the one item that kills them, which comes back as its
+    InputCrashedSolver error line; a chunk whose task fails otherwise comes back with ``failure``. With
+    ``time_budget_s``, the chunks not back by then also do, and the items left are sent in chunks marked
+    failed without running."""
     import distributed
 
     sizer = _Sizer(chunk_size)
@@ -558,6 +735,11 @@ def stream_chunks(
             threads, threads_checked = max(1, sum(client.nthreads().values())), time.monotonic()
         return max(2, WINDOW_PER_THREAD * threads)
 
+    def submit(chunk: list) -> Any:
+        number = next(numbers)
+        part = None if part_dir is None else os.path.join(part_dir, f"{number:010d}.jsonl")
+        return client.submit(run_chunk, kind, fields, chunk, wall_deadline, part, key=f"planner-batch-{batch_key}-{number}", pure=False)
+
     def take(count: int) -> list:
         nonlocal exhausted
         chunk = list(itertools.islice(source, count))
@@ -570,12 +752,9 @@ def stream_chunks(
                 chunk = take(sizer.next())
                 if not chunk:
                     break
-                number = next(numbers)
                 if sizes is not None:
                     sizes.append(len(chunk))
-                part = None if part_dir is None else os.path.join(part_dir, f"{number:010d}.jsonl")
-                future = client.submit(run_chunk, kind, fields, chunk, wall_deadline, part, key=f"planner-batch-{batch_key}-{number}", pure=False)
-                in_flight.append((chunk, future))
+                in_flight.append((chunk, submit(chunk)))
             if not in_flight:
                 if exhausted or deadline is None:
                     return
@@ -590,7 +769,14 @@ def stream_chunks(
                 future.cancel()
                 yield ChunkOutcome(chunk, None, "the batch's time budget ran out before this item's chunk came back")
                 continue
-            except Exception as error:  # the chunk's task failed: its workers died (KilledWorker), or worse
+            except distributed.KilledWorker as error:  # every worker that ran the chunk died: one of its items kills them
+                if len(chunk) > 1:  # split until that item is alone; the others are planned
+                    pieces = split_chunk(chunk)
+                    in_flight.extendleft(reversed([(piece, submit(piece)) for piece in pieces]))
+                    continue
+                yield ChunkOutcome(chunk, died_output(chunk[0], error))
+                continue
+            except Exception as error:  # the chunk's task failed otherwise (the cluster's own failure)
                 yield ChunkOutcome(chunk, None, bounded_text(f"its chunk failed on the cluster ({type(error).__name__}: {error})"))
                 continue
             finally:
@@ -628,12 +814,25 @@ def batch(
     cluster can be had; everything about one body is that body's error item."""
     fields = check_request(kind, fields)
     _Sizer(chunk_size)  # a bad chunk_size fails here, not at the first item
-    return _batch(bodies, client, chunk_size, kind, fields, workers, time_budget_s)
+    if isinstance(bodies, (list, tuple)):  # ids checked before anything runs
+        deque(checked_ids(enumerate(bodies)), maxlen=0)
+        items: Iterable[tuple[int, Any]] = enumerate(bodies)
+    else:  # read lazily: each id checked as its body is read
+        items = checked_ids(enumerate(bodies))
+    return _batch(items, client, chunk_size, kind, fields, workers, time_budget_s)
 
 
-def _batch(bodies, client, chunk_size, kind, fields, workers, time_budget_s) -> Iterator[dict]:
+def checked_ids(items: Iterable[tuple[int, Any]]) -> Iterator[tuple[int, Any]]:
+    """(index, body) pairs as they come, each id checked (IdCheck; InvalidProblem at loc ("bodies", index, "id"))."""
+    ids = IdCheck(0, lambda index: f"bodies[{index}]")
+    for index, body in items:
+        ids.check(index, body, ("bodies", index, "id"))
+        yield index, body
+
+
+def _batch(items, client, chunk_size, kind, fields, workers, time_budget_s) -> Iterator[dict]:
     with connected(client, workers=workers) as active:
-        for outcome in stream_chunks(enumerate(bodies), active, kind=kind, fields=fields, chunk_size=chunk_size, time_budget_s=time_budget_s):
+        for outcome in stream_chunks(items, active, kind=kind, fields=fields, chunk_size=chunk_size, time_budget_s=time_budget_s):
             if outcome.output is None:
                 for default, body in outcome.items:
                     yield not_run_item(default, body, outcome.failure)
@@ -767,12 +966,16 @@ def _input_items(path: str, skip: set) -> Iterator[tuple[int, bytes]]:
 
 
 def _count_input(path: str, skip: set) -> tuple[int, int]:
-    """(items to run, items skipped) in IN."""
+    """(items to run, items skipped) in IN, its ids checked first (IdCheck: InvalidProblem naming the lines)."""
     total = skipped = 0
+    ids = IdCheck(1, lambda number: f"line {number}")
     with open(path, "rb") as handle:
         for number, line in enumerate(handle, 1):
             line = line.strip()
-            if line:
+            if not line:
+                ids.skip(number)
+            else:
+                ids.check(number, line, ("input", number, "id"), where=path)
                 if skip and line_id(number, line) in skip:
                     skipped += 1
                 else:

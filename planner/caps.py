@@ -89,6 +89,18 @@ class Caps(EnvironmentSettings):
     max_min_time_included_samples: int = Field(10_000, description="Sample instants per method of a min-time request with ``include_samples``.")
     max_plot_knots: int = Field(5_000, description="Knots in one plotted problem (the figure, not the planner, is the limit).")
     max_urdf_chars: int = Field(1_000_000, ge=1, description="Characters of one URDF robot description (a robot given as {urdf, tip}).")
+    max_urdf_links: int = Field(
+        1_000,
+        ge=1,
+        description="Links of one URDF robot description, and its joints (real arms have fewer than 100 links); checked before any parser.",
+    )
+    max_urdf_depth: int = Field(
+        128,
+        ge=1,
+        le=1_000,
+        description="Joints on the longest root-to-leaf path of a URDF, checked before Pinocchio reads it: its parser recurses along "
+        "the tree (about 2 kB of stack a joint) and overflows an 8 MB stack near 3,750 joints, a 1 MB thread stack near 480.",
+    )
     max_task_samples: int = Field(10_000, ge=2, description="Sample instants of one task plan, and IK samples along its path (each an IK solve).")
 
 

@@ -1,17 +1,21 @@
 """The ``planner`` command line: worked problems, plans, minimum-time comparisons, plots (and, from ``api.cli``, the HTTP service).
 
     planner problems                                list the worked problems
-    planner solve FILE|NAME [--json] [--plot out.png|out.svg] [--jerk]
-    planner min-time FILE|NAME [--json] [--plot out.png|out.svg]
+    planner solve FILE|NAME|- [--json] [--plot out.png|out.svg] [--jerk]
+    planner min-time FILE|NAME|- [--json] [--plot out.png|out.svg]
+    planner task-plan FILE|NAME|- [--json] [--plot out.png|out.svg]
+    planner robots [NAME] [--json]
     planner batch IN.jsonl OUT.jsonl [--scheduler tcp://HOST:8786] [--workers N] [--chunk-size K]
                   [--kind plan|min-time|task-plan] [--fields a,b] [--resume]   many bodies on Dask
     planner serve [--host --port --workers --log-level]   the HTTP service (the console script, ``api.cli``)
 
 FILE is a problem file (``problems/*.json`` format: a ``body`` with ``expected`` values) or a bare request
-body; NAME is a problem of the library. ``solve`` runs the problem's endpoint (a min-time problem prints
-the comparison). Exit codes: 0 success, 1 expected values not reproduced, 2 bad input (message on stderr).
-``batch`` (``planner.batching.run_file``): one body per line of IN (optional ``id``, default the line number),
-one item per line of OUT in input order, a progress bar and the summary on stderr; exit 0 when every item
+body; NAME is a problem of the library; ``-`` reads either from standard input. ``solve`` runs the problem's
+endpoint (a min-time problem prints the comparison, a task-plan problem the task plan). Exit codes: 0 success,
+1 expected values not reproduced, 2 bad input (message on stderr), 141 the reader of the output went away (a
+closed pipe, ``| head``: the output stops there, without a traceback).
+``batch`` (``planner.batching.run_file``): one body per line of IN (optional ``id``, default the line number;
+ids unique, a repeated or bad one refuses the batch with exit 2 naming the lines), one item per line of OUT in input order, a progress bar and the summary on stderr; exit 0 when every item
 ran (some may be errors: the summary counts them), 1 when some could not run (rerun with --resume), 130 on
 Ctrl-C (OUT then ends with its last whole line).
 
@@ -25,6 +29,7 @@ import argparse
 import json
 import os
 import sys
+import textwrap
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -38,21 +43,33 @@ class BadInput(Exception):
     """A file, name or option the CLI cannot use; printed on stderr, exit 2."""
 
 
+STDIN = "-"
+"""The source that reads the problem file or body from standard input."""
+TASK_BODY_KEYS = frozenset({"task_space", "path"})
+"""Keys of a task-plan body (``planner task-plan``), which a joint plan body never has."""
+
+
 def _load(source: str) -> dict:
-    """A problem dict {name?, endpoint, body, expected?} from a file path or a library name."""
-    if os.path.exists(source):
+    """A problem dict {name?, endpoint, body, expected?} from a file path, ``-`` (standard input) or a library name."""
+    if source == STDIN or os.path.exists(source):
         try:
-            with open(source, encoding="utf-8") as handle:
-                data = json.load(handle)
+            if source == STDIN:
+                data = json.load(sys.stdin)
+            else:
+                with open(source, encoding="utf-8") as handle:
+                    data = json.load(handle)
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise BadInput(f"cannot read {source}: {error}") from None
+            raise BadInput(f"cannot read {'standard input' if source == STDIN else source}: {error}") from None
+        source = "<stdin>" if source == STDIN else source
         if not isinstance(data, dict):
             raise BadInput(f"{source}: expected a JSON object (a problem file or a request body)")
         if "body" in data:
             if not isinstance(data["body"], dict):
                 raise BadInput(f"{source}: body must be a JSON object")
             return {"name": data.get("name", source), "endpoint": data.get("endpoint", "/v1/plan"), **data}
-        return {"name": source, "endpoint": "/v1/plan", "body": data, "expected": []}
+        task = data.get("method") in (None, "task_plan") and bool(TASK_BODY_KEYS & data.keys())
+        endpoint = "/v1/task-plan" if task else "/v1/plan"
+        return {"name": source, "endpoint": endpoint, "body": data, "expected": [], "bare": True}
     import problems
 
     problem = problems.get(source)
@@ -195,9 +212,19 @@ def _expected_report(problem: dict, result: dict) -> tuple[list[str], bool]:
 def _run(source: str, endpoint: str | None, as_json: bool, plot: str | None, jerk: bool = False) -> int:
     problem = _load(source)
     fmt = _plot_format(plot)
+    if problem.get("bare") and problem["endpoint"] == "/v1/task-plan":  # a task body: say which command plans it
+        if endpoint is None:
+            raise BadInput(
+                f"{problem['name']} is a task-plan body (robot, task_space, path), not a joint plan: plan it with `planner task-plan {source}`"
+            )
+        if "method" not in problem["body"]:
+            raise BadInput(
+                f"{problem['name']} is a task-plan body (robot, task_space, path) without a method: for its minimum time along the "
+                f'path give it "method": "task_plan"; to plan it, `planner task-plan {source}`'
+            )
     endpoint = endpoint or problem["endpoint"]
     if endpoint == "/v1/task-plan":  # a task problem: planned and summarized by its own command
-        return _task_plan(argparse.Namespace(source=source, json=as_json, plot=plot))
+        return _task_plan(argparse.Namespace(source=problem, json=as_json, plot=plot))
     body = problem["body"]
     if endpoint == "/v1/min-time":
         from .min_time import min_time
@@ -255,11 +282,26 @@ def _problems(args) -> int:
     if args.json:
         print(json.dumps(rows))
         return EXIT_OK
-    width = max(len(r["name"]) for r in rows)
-    print(f"{'name':<{width}}  {'endpoint':<12}  {'method':<15}  {'source':<40}  title")
-    for r in rows:
-        print(f"{r['name']:<{width}}  {r['endpoint']:<12}  {r['method']:<15}  {r['source'][:40]:<40}  {r['title']}")
+    columns = ("name", "endpoint", "method", "source")
+    cells = [[r[c] for c in columns[:3]] + [_shortened(r["source"], SOURCE_WIDTH)] for r in rows]
+    widths = [max(len(c), *(len(row[i]) for row in cells)) for i, c in enumerate(columns)]
+    print("  ".join(f"{c:<{w}}" for c, w in zip(columns, widths)) + "  title")
+    for row, r in zip(cells, rows):
+        print("  ".join(f"{c:<{w}}" for c, w in zip(row, widths)) + f"  {r['title']}")
     return EXIT_OK
+
+
+SOURCE_WIDTH = 40
+"""Characters of a problem's source shown in the ``problems`` table (cut at a word, with "...")."""
+
+
+def _shortened(text: str, width: int) -> str:
+    """text, or its words that fit width - 3 characters followed by "..." (a single long word is cut)."""
+    if len(text) <= width:
+        return text
+    cut = text[: width - 3]
+    space = cut.rfind(" ")
+    return (cut[:space] if space > 0 else cut).rstrip(" ,;:(") + "..."
 
 
 def _robots(args) -> int:
@@ -278,7 +320,7 @@ def _task_plan(args) -> int:
     """planner task-plan FILE|NAME: a task-plan body (or a /v1/task-plan problem) planned, summarized, checked."""
     from .task import task_plan
 
-    problem = _load(args.source)
+    problem = args.source if isinstance(args.source, dict) else _load(args.source)  # solve hands over the problem it loaded
     fmt = _plot_format(args.plot)
     plan = task_plan(problem["body"])
     result = plan.response()
@@ -359,20 +401,52 @@ def _positive(text: str) -> int:
     return value
 
 
+SOURCE_HELP = (
+    "a problem file (problems/*.json: name, endpoint, body, expected), a bare request body (a plan body), "
+    "the name of a worked problem (planner problems lists them), or - to read the file or body from standard input"
+)
+EXIT_BROKEN_PIPE = 141
+EXIT_CODES = f"""exit codes:
+  {EXIT_OK}    success
+  {EXIT_EXPECTED}    a problem's expected values were not reproduced (batch: some items could not run)
+  {EXIT_BAD_INPUT}    bad input: a file, name, option or body the command cannot use (the message is on stderr)
+  130  interrupted (batch, Ctrl-C)
+  {EXIT_BROKEN_PIPE}  the reader of the output went away (a closed pipe, e.g. | head)"""
+
+
 def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argparse.ArgumentParser:
     """The parser of the library's commands (solve, min-time, problems), then each of ``extra_commands``:
     a function that adds its subparser to the given ``add_subparsers()`` object (``api.cli`` adds ``serve``),
     with ``set_defaults(run=handler)``; ``handler(args)`` returns the exit code."""
-    parser = argparse.ArgumentParser(prog="planner", description="Joint-space trajectory planner.")
+    parser = argparse.ArgumentParser(
+        prog="planner",
+        description=textwrap.fill(
+            "Trajectory planning for robot cells: joint motions with exact peaks and limit checks, minimum-time comparisons, "
+            "task-space paths by inverse kinematics, batches on Dask, and the HTTP service.",
+            width=100,
+        ),
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    solve = sub.add_parser("solve", help="solve a problem file, a request body, or a library problem by name")
-    solve.add_argument("source", metavar="FILE|NAME")
+    solve = sub.add_parser(
+        "solve",
+        help="solve a problem file, a request body, or a library problem by name",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    solve.add_argument("source", metavar="FILE|NAME|-", help=SOURCE_HELP)
     solve.add_argument("--json", action="store_true", help="print the exact API response on one line")
     solve.add_argument("--plot", metavar="OUT.png|OUT.svg", help="also write the figure (PNG or SVG by extension)")
     solve.add_argument("--jerk", action="store_true", help="add a jerk panel to the figure")
     solve.set_defaults(run=_solve)
-    min_time = sub.add_parser("min-time", help="compare the minimum-time methods on a problem (needs limits)")
-    min_time.add_argument("source", metavar="FILE|NAME")
+    min_time = sub.add_parser(
+        "min-time",
+        help="compare the minimum-time methods on a problem (needs limits)",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    min_time.add_argument("source", metavar="FILE|NAME|-", help=SOURCE_HELP)
     min_time.add_argument("--json", action="store_true", help="print the exact API response on one line")
     min_time.add_argument("--plot", metavar="OUT.png|OUT.svg", help="also write the velocity overlay of the methods")
     min_time.set_defaults(run=_min_time)
@@ -383,8 +457,13 @@ def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argpar
     robots.add_argument("name", nargs="?", metavar="NAME", help="a catalogue robot (e.g. panda)")
     robots.add_argument("--json", action="store_true", help="print it as JSON (as GET /v1/robots[/NAME])")
     robots.set_defaults(run=_robots)
-    task = sub.add_parser("task-plan", help="plan a task-space path for a robot (a /v1/task-plan body or problem)")
-    task.add_argument("source", metavar="FILE|NAME")
+    task = sub.add_parser(
+        "task-plan",
+        help="plan a task-space path for a robot (a /v1/task-plan body or problem)",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    task.add_argument("source", metavar="FILE|NAME|-", help=SOURCE_HELP.replace("a plan body", "a task-plan body"))
     task.add_argument("--json", action="store_true", help="print the exact API response on one line")
     task.add_argument("--plot", metavar="OUT.png|OUT.svg", help="also write the figure: the path with the robot, the joints, sigma_min(J)")
     task.set_defaults(run=_task_plan)
@@ -408,13 +487,28 @@ def main(argv: list[str] | None = None, extra_commands: Iterable[Callable[[Any],
     """Run one command (see ``build_parser``); a BadInput or a planner error is printed on stderr, exit 2."""
     args = build_parser(extra_commands).parse_args(argv)
     try:
-        return args.run(args)
+        code = args.run(args)
+        sys.stdout.flush()  # here, not at exit: a closed pipe is then caught below
+        return code
+    except BrokenPipeError:  # `planner solve x | head`: the reader has what it wanted
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except BadInput as error:
         print(f"planner: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except PlannerError as error:
         print(f"planner: {error.message}", file=sys.stderr)
         return EXIT_BAD_INPUT
+
+
+def _silence_stdout() -> None:
+    """Point standard output at the null device, so the interpreter's last flush does not fail again on the closed pipe."""
+    try:
+        null = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(null, sys.stdout.fileno())
+        os.close(null)
+    except (OSError, ValueError):  # no file descriptor (a captured stdout): nothing is left to flush into a pipe
+        pass
 
 
 if __name__ == "__main__":

@@ -228,7 +228,8 @@ def csv_text(samples: dict, joint_names: list[str]) -> str:
     parsed back) as CSV: a header ``time [s]`` then ``<joint> position``, ``<joint> velocity``, ``<joint>
     acceleration`` per joint (the body's units, per s and per s^2), one row per sample instant, each number
     its shortest round-trip decimal, the same text as in the JSON (parsing gives back the JSON's floats bit for
-    bit), CRLF line ends (RFC 4180).
+    bit), CRLF line ends (RFC 4180). A header cell a spreadsheet would run as a formula (a name starting with =, +,
+    -, @, ...) is written with a leading ' (``_csv_field``).
     joint_names: one per joint (the body's, else joint_0, joint_1, ...)."""
     header = ["time [s]"] + [f"{name} {quantity}" for name in joint_names for quantity in ("position", "velocity", "acceleration")]
     time = np.asarray(samples["time"], dtype=float)
@@ -240,8 +241,17 @@ def csv_text(samples: dict, joint_names: list[str]) -> str:
     return ",".join(_csv_field(name) for name in header) + "\r\n" + rows[2:-2].replace(b"],[", b"\r\n").decode("ascii") + "\r\n"
 
 
+FORMULA_STARTS = frozenset("=+-@\t\r\n\uff1d\uff0b\uff0d\uff20'")
+"""First characters that make a spreadsheet read a cell as a formula (OWASP's CSV injection list: = + - @, tab, CR,
+LF, and their full-width forms), and the apostrophe that escapes them: a cell starting with one gets a leading '."""
+
+
 def _csv_field(text: str) -> str:
-    """A header field, quoted when it holds a comma, quote or line break (RFC 4180)."""
+    """A header field: prefixed with ' when a spreadsheet would run it as a formula (FORMULA_STARTS; a name
+    that starts with ' gets one more, so no two names give one cell), then quoted when it holds a comma, quote
+    or line break (RFC 4180)."""
+    if text[:1] in FORMULA_STARTS:
+        text = "'" + text
     if any(c in text for c in ',"\r\n'):
         return '"' + text.replace('"', '""') + '"'
     return text

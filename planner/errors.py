@@ -60,3 +60,11 @@ class Unreachable(InfeasibleProblem):
     The single error entry names the sample (``index``, and ``time`` when known), the target and the residual."""
 
     kind = "unreachable"
+
+
+class InputCrashedSolver(InvalidProblem):
+    """The input made the solver process die, twice, on two fresh workers (a native library crashed or the process
+    was killed while solving it, e.g. out of memory): a deterministic failure of this input, not a reason to retry.
+    The message says to check the robot model and the problem's size."""
+
+    kind = "input_crashed_solver"

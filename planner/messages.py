@@ -11,6 +11,8 @@ messages only (the HTTP layer keeps ``input``/``ctx``). Rewritten:
 | ``union_tag_invalid`` (unknown ``method``) | the value given and which methods exist |
 | ``extra_forbidden`` | the method(s) that have that option, or the fields that exist |
 | a body that is not an object | what it is instead, and that a JSON object is needed |
+| a nested object given as something else (``"start": [0]``) | the object's fields, required first, and an example |
+| a limit that is not a number (``"90 deg/s"``) | limits are numbers in the body's units |
 | ``string_unicode`` (a lone surrogate) | strings must be valid Unicode |
 
 Every string taken from the input (a key, a tag) is shown bounded and printable: ``bounded_text`` cuts
@@ -202,6 +204,49 @@ def _extra_field_message(loc: tuple, tagged: dict[str, type[BaseModel]]) -> str 
     return f"{shown} is not a field of {where}{hint}; its fields are {', '.join(names)}"
 
 
+def _object_field_message(loc: tuple, given: Any, tagged: dict[str, type[BaseModel]]) -> str | None:
+    """The message for a nested object (a quintic's ``start``, ``limits``) given as something else: its fields and an example."""
+    if len(loc) < 2 or loc[0] not in tagged or not all(isinstance(p, str) for p in loc[1:]):
+        return None
+    model = _nested_model(tagged[loc[0]], loc[1:])
+    if model is None:
+        return None
+    fields = model.model_fields
+    required = [n for n in fields if fields[n].is_required()]
+    optional = [n for n in fields if not fields[n].is_required()]
+    where, what = ".".join(loc[1:]), "a state, a JSON object" if model.__name__.endswith("State") else "a JSON object"
+    shape = "{" + ", ".join(f'"{n}": ...' for n in required + optional) + "}"
+    parts = [
+        f"{', '.join(required)} required" if required else "",
+        (f"{', '.join(optional)} optional" if required else "each optional") if optional else "",
+    ]
+    example = ""
+    if len(required) == 1 and isinstance(given, (int, float, list)) and not isinstance(given, bool):
+        example = f'; e.g. "{loc[-1]}": {{"{required[0]}": {bounded_text(json.dumps(given), MAX_SHOWN_CHARS)}}}'
+    return f"{where} is {what} {shape} ({'; '.join(p for p in parts if p)}), not {_json_kind(given)}{example}"
+
+
+LIMIT_UNITS = {
+    "velocity": ("units/s", "90 for 90 deg/s"),
+    "acceleration": ("units/s^2", "360 for 360 deg/s^2"),
+    "jerk": ("units/s^3", "2000 for 2000 deg/s^3"),
+}
+"""Each limit's unit in the body's position units (deg, rad, m...), and an example in degrees."""
+
+
+def _limit_number_message(loc: tuple, given: Any) -> str | None:
+    """The message for a velocity, acceleration or jerk limit that is not a number ("90 deg/s")."""
+    at = [i for i, part in enumerate(loc[:-1]) if part == "limits" and loc[i + 1] in LIMIT_UNITS]
+    if not at or isinstance(given, (int, float)) and not isinstance(given, bool):
+        return None
+    quantity = loc[at[-1] + 1]
+    unit, example = LIMIT_UNITS[quantity]
+    return (
+        f"limits.{quantity} is a positive number in the body's units ({unit}, units being the positions': {example} with positions in "
+        f"degrees), or a list of one such number per joint; not {shown_value(given)}"
+    )
+
+
 def _root_message(error: dict) -> str:
     message = 'the body must be a JSON object such as {"method": "cubic_spline", "times": [...], "positions": [...]}'
     return f"{message}, not {_json_kind(error['input'])}" if "input" in error else message
@@ -222,6 +267,14 @@ def clear_message(error: dict, tagged: dict[str, type[BaseModel]]) -> str:
             return message
     if kind in _ROOT_TYPES and not loc:
         return _root_message(error)
+    if kind in _ROOT_TYPES and "input" in error:
+        message = _object_field_message(loc, error["input"], tagged)
+        if message:
+            return message
+    if kind in ("float_type", "float_parsing") and "input" in error:
+        message = _limit_number_message(loc, error["input"])
+        if message:
+            return message
     if kind == "string_unicode":
         return "strings and keys must be valid Unicode text: one here holds a lone surrogate (such as \\ud800), which UTF-8 cannot encode"
     return bounded_text(str(error.get("msg", "")))

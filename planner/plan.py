@@ -24,7 +24,7 @@ from .families import FAMILIES, PlanProblem
 from .limits import QUANTITIES
 from .messages import problem_errors
 from .profiles.fast import compiled
-from .sampling import check_sample_count, sample_times
+from .sampling import check_sample_count, period_instant, sample_times
 from .trajectory import PiecewisePolynomial
 
 _ADAPTER = TypeAdapter(PlanProblem)
@@ -214,15 +214,15 @@ class Plan:
     @property
     def peak_table(self) -> dict:
         """{quantity: (signed values, instants)}, a float per joint each (the analysis' own form)."""
-        if self._peak is None:
-            self._peak = analysis.peaks(self.trajectory)
+        if self._peak is None:  # a peak at a knot carries the knot's own value and instant (a builder's known peaks are its own)
+            self._peak = analysis.knot_peaks(analysis.peaks(self.trajectory), self.trajectory.breaks, self.knot_states)
         return self._peak
 
     @property
     def position_range(self) -> PositionRange:
         """Exact position extremes per joint: minimum, maximum (dof,) and their instants [s]."""
-        if self._position_range is None:
-            self._position_range = analysis.position_range(self.trajectory)
+        if self._position_range is None:  # an extreme at a knot carries the knot's own value and instant
+            self._position_range = analysis.knot_extremes(analysis.position_range(self.trajectory), self.trajectory.breaks, self.knot_states[0])
         return self._position_range
 
     @property
@@ -233,7 +233,8 @@ class Plan:
 
     @property
     def robot(self):
-        """The planner.robots.Robot of the problem's ``robot`` (a catalogue robot is cached by name), or None."""
+        """The planner.robots.Robot of the problem's ``robot``, or None: the process's one model of it (a catalogue robot cached by
+        name, a DH or URDF one by the hash of its spec, built once), with a Pinocchio workspace of its own."""
         return self.problem.robot_model
 
     @property
@@ -327,8 +328,17 @@ class Plan:
             )
         check_derivatives(trajectory)  # derivatives above the third divide by factor^4 or more
         knots = self.knot_states * (1.0 / factor) ** np.arange(3.0)[:, None, None]
-        peak = analysis.scaled_peaks(self.peak_table, factor, self.trajectory.start_time)
+        peak = analysis.knot_peaks(analysis.scaled_peaks(self.peak_table, factor, self.trajectory.start_time), trajectory.breaks, knots)
         extremes = self.position_range.scaled(factor, self.trajectory.start_time)  # the same positions, as the peaks: mapped
+        if end is not None:  # an extreme at the end stays at the end (the whole number of periods)
+            last = self.trajectory.end_time
+            earlier = self.position_range
+            extremes = PositionRange(
+                extremes.minimum,
+                np.where(earlier.minimum_time == last, end, extremes.minimum_time),
+                extremes.maximum,
+                np.where(earlier.maximum_time == last, end, extremes.maximum_time),
+            )
         return Plan(
             self.problem,
             trajectory,
@@ -351,12 +361,14 @@ class Plan:
         check_sample_count(self.problem, duration / period * (1 + 1e-12), period, duration)
         ratio = duration / period
         nearest = round(ratio)
-        if nearest >= 1 and abs(ratio - nearest) <= 1e-12 * ratio:  # already whole (up to rounding): factor 1
+        if duration == 0.0:  # a standstill of zero length (planner.profiles.synchronization.standstill): no period to fill
+            periods, factor = 0, 1.0
+        elif nearest >= 1 and abs(ratio - nearest) <= 1e-12 * ratio:  # already whole (up to rounding): factor 1
             periods, factor = nearest, 1.0
         else:
             periods = math.ceil(ratio)
             factor = periods * period / duration
-        end = start + period * periods
+        end = period_instant(start, period, periods)  # the last instant of the sample grid, by its rule
         notes = analysis.boundary_notes(self.trajectory, self.knot_states) if factor != 1.0 else []
         rounding = DurationRounding(factor, end - start, period, periods, duration, tuple(notes))
         scaling = self.time_scaling
@@ -403,6 +415,35 @@ def _stretched_solver(solver: dict, factor: float, before: PiecewisePolynomial, 
     return solver
 
 
+UNIT_SUSPECT_RATIO = 10.0
+"""A motion this many times beyond a robot's own limits (rad and m) gets a note on units: the same motion in degrees is
+57.3 times its value in rad, in position and every derivative."""
+
+
+def robot_units_note(problem, peak: dict, limits: dict[str, np.ndarray], position_violations: list | None) -> str | None:
+    """A note when the limits taken from the problem's robot (in rad and m) are exceeded UNIT_SUSPECT_RATIO times or more:
+    peak: {quantity: (signed values (dof,), instants)}; limits: {quantity: (dof,)}. None otherwise."""
+    sources = problem.limit_sources or {}
+    ratios = []  # (ratio, quantity, joint)
+    for quantity, source in sources.items():
+        if source != "robot":
+            continue
+        if quantity in limits:
+            excess = np.abs(np.asarray(peak[quantity][0], dtype=float)) / limits[quantity]
+            joint = int(np.argmax(excess))
+            ratios.append((float(excess[joint]), quantity, joint))
+        elif quantity == "position":
+            ratios += [(abs(v.peak) / abs(v.limit), "position", v.joint) for v in position_violations or () if v.limit != 0]
+    if not ratios or max(ratios)[0] < UNIT_SUSPECT_RATIO:
+        return None
+    ratio, quantity, joint = max(ratios)
+    return (
+        f"the motion is {ratio:.3g} times beyond robot {problem.robot_model.name}'s own {quantity} limit (joint {joint}): the robot's limits "
+        "are in rad and m (rad/s, m/s and so on for prismatic joints), so positions are read in rad and m; if the positions are in "
+        "degrees, give them in rad (times pi/180)"
+    )
+
+
 def solve(body, *, time_scaling: str | None = None) -> Plan:
     """Solve a plan body (a dict, validated here) or an already validated problem: the ``Plan``.
 
@@ -423,6 +464,9 @@ def solve(body, *, time_scaling: str | None = None) -> Plan:
             result.time_scaling = analysis.time_scaling(
                 trajectory, result.peak_table, result.knot_states, limits, applied=mode == "apply", position=result.position_violations
             )
+            units = robot_units_note(problem, result.peak_table, limits, result.position_violations)
+            if units is not None:
+                result.time_scaling.notes.insert(0, units)
             if mode == "apply":
                 result = result.scaled()
         if problem.duration_rounding == "up_to_period":

@@ -215,7 +215,7 @@ def _ylabel(order: int) -> str:
 def _annotate_peak(ax, t: float, value: float, color, faint: bool, layer: int, span: tuple, prefix: str = "") -> None:
     """A ring on the exact peak and its value and instant beside it (below for negative peaks, left near the end)."""
     ax.plot([t], [value], marker="o", ms=7, mfc="none", mec=color, mew=1.2, alpha=0.5 if faint else 1.0, zorder=4)
-    where = (t - span[0]) / (span[1] - span[0])
+    where = (t - span[0]) / (span[1] - span[0]) if span[1] > span[0] else 0.0  # a motion of zero length: at its start
     right = where > 0.72 or (faint and where > 0.15)  # the planned peak's label goes left, the scaled one's right
     dy = 5 + 11 * layer
     ax.annotate(

@@ -13,7 +13,11 @@ to every joint. Joints are numbered from 0.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import math
+import unicodedata
+from collections.abc import Iterator
 from operator import sub
 from typing import Annotated, Any, Literal
 
@@ -51,6 +55,11 @@ PositiveJointValues = Annotated[
 StrictInt = Annotated[int, Strict()]
 
 _object_setattr = object.__setattr__  # sets the private slot without BaseModel.__setattr__
+
+
+UNPRINTABLE_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
+"""Unicode categories refused in joint names: controls (tab, NUL, CR, LF...), format characters (bidirectional
+overrides, zero-width marks), lone surrogates, and the line and paragraph separators (U+2028, U+2029)."""
 
 
 def rule_error(kind: str, message: str) -> PydanticCustomError:
@@ -183,9 +192,40 @@ ROBOT_DESCRIPTION = (
 )
 
 
+_URDF_DEFERRED: contextvars.ContextVar[bool] = contextvars.ContextVar("planner_urdf_builds_deferred", default=False)
+
+
+@contextlib.contextmanager
+def urdf_builds_deferred() -> Iterator[None]:
+    """Within this context (and the threads started from it, which copy ``contextvars``), a URDF robot is never built:
+    a request model validates its spec's shape and size only and leaves the robot pending (``Problem.robot_pending``:
+    the joint count, the robot's limits and every rule that reads them are checked where the body is validated again,
+    in a solver worker), and ``planner.robots.robot_from_spec`` refuses it. The HTTP server serves every request in
+    it: untrusted model text reaches Pinocchio's native parser in a solver worker only, never in the server process."""
+    token = _URDF_DEFERRED.set(True)
+    try:
+        yield
+    finally:
+        _URDF_DEFERRED.reset(token)
+
+
+def urdf_deferred() -> bool:
+    """True where URDF builds are deferred (``urdf_builds_deferred``)."""
+    return _URDF_DEFERRED.get()
+
+
+def defers_robot(spec: Any) -> bool:
+    """True if the validated robot spec is a URDF and URDF builds are deferred here."""
+    if not _URDF_DEFERRED.get() or spec is None:
+        return False
+    from .robots.schema import URDFRobotSpec  # loaded already: the spec is one of its models
+
+    return isinstance(spec, URDFRobotSpec)
+
+
 def robot_model(spec):
-    """The planner.robots.Robot of a validated robot spec (a catalogue robot is built once and cached by its
-    name). Imported here on first use: Pinocchio loads only for problems with a robot."""
+    """The planner.robots.Robot of a validated robot spec (built once per process: a catalogue robot cached by its name, a
+    DH or URDF one by the hash of its spec). Imported here on first use: Pinocchio loads only for problems with a robot."""
     from .robots import robot_from_spec
 
     return robot_from_spec(spec)
@@ -255,9 +295,36 @@ class Problem(BaseModel):
         "(joint_names, points with time_from_start {sec, nanosec}); ros: the same points (the earlier name).",
     )
     joint_names: Annotated[list[Annotated[str, Field(min_length=1, max_length=64)]], Field(max_length=CAPS.max_joints)] | None = Field(
-        None, description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'/'ros2' and the CSV header."
+        None,
+        description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'/'ros2' and the CSV header; "
+        "each used once, printable (no control, format or line-separator character).",
     )
     robot: Any = Field(None, description=ROBOT_DESCRIPTION, json_schema_extra={"type": ["string", "object", "null"]})
+
+    @field_validator("joint_names")
+    @classmethod
+    def _joint_names(cls, names: list[str] | None) -> list[str] | None:
+        """Each name printable (no control, format or line-separator character) and used once."""
+        if names is None:
+            return None
+        seen: dict[str, int] = {}
+        for index, name in enumerate(names):
+            bad = next((c for c in name if unicodedata.category(c) in UNPRINTABLE_CATEGORIES), None)
+            if bad is not None:
+                label = unicodedata.name(bad, "")
+                raise rule_error(
+                    "joint_name_character",
+                    f"joint_names[{index}] holds the unprintable character U+{ord(bad):04X}{f' ({label})' if label else ''}, "
+                    "a control, format or line-break character: give names of printable characters (letters, digits, spaces, punctuation)",
+                )
+            if name in seen:
+                raise rule_error(
+                    "joint_name_repeated",
+                    f"joint_names[{index}] {name!r} repeats joint_names[{seen[name]}]: a JointTrajectory names each joint once; "
+                    "give every joint its own name",
+                )
+            seen[name] = index
+        return names
 
     @field_validator("robot", mode="before")
     @classmethod
@@ -308,6 +375,12 @@ class Problem(BaseModel):
     def limit_sources(self) -> dict[str, str] | None:
         """{quantity: "body" (the body's limits) | "robot"} for every limit that applies (position included), or None without a robot."""
         return self.__pydantic_private__.get("_limit_sources")
+
+    @property
+    def robot_pending(self) -> bool:
+        """True if ``robot`` is a URDF whose build was deferred (``urdf_builds_deferred``): the robot's joint count and limits,
+        and the rules that read them, are not checked yet; such a problem is validated again, and solved, in a solver worker."""
+        return self.__pydantic_private__.get("_robot_pending", False)
 
     @property
     def robot_model(self):
@@ -396,7 +469,8 @@ class Problem(BaseModel):
                     limits[q] = broadcast(f"limits.{q}", value, dof)
             position_bounds = self.limits.position_bounds(dof)
         sources = None
-        if self.robot is not None:
+        pending = self.robot is not None and defers_robot(self.robot)
+        if self.robot is not None and not pending:
             try:
                 robot = robot_model(self.robot)
             except InvalidProblem as error:
@@ -404,7 +478,7 @@ class Problem(BaseModel):
             limits, position_bounds, sources = robot_limits(robot, dof, limits, position_bounds)
         if self.joint_names is not None and len(self.joint_names) != dof:
             raise rule_error("joint_count", f"joint_names has {len(self.joint_names)} names but the problem has {dof} joints")
-        if not limits and self.time_scaling in ("report", "apply"):
+        if not limits and self.time_scaling in ("report", "apply") and not pending:
             because = (
                 ": uniform scaling leaves positions unchanged, so limits.position alone gives it nothing to meet"
                 if position_bounds is not None
@@ -414,5 +488,7 @@ class Problem(BaseModel):
         private = {"_times": knot_times, "_positions": knot_positions, "_limits": limits, "_position_bounds": position_bounds}
         if sources is not None:
             private["_limit_sources"] = sources
+        if pending:
+            private["_robot_pending"] = True
         _object_setattr(self, "__pydantic_private__", private)
         return dof

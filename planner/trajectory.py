@@ -69,6 +69,9 @@ class PiecewisePolynomial:
         self._degrees = None if degrees is None else np.asarray(degrees, dtype=int)
         self.intervals = self.breaks[1:] - self.breaks[:-1]
         self.start_time, self.end_time = float(self.breaks[0]), float(self.breaks[-1])  # [s]
+        # what normalized time divides by: the intervals, or 1 for a motion of zero length (a standstill, one constant
+        # segment: any span reads the same constant, and its derivatives are 0, not 0/0)
+        self._spans = np.ones(m) if self.start_time == self.end_time else self.intervals
         self._stack: np.ndarray | None = None
 
     # ----- shape -----
@@ -107,12 +110,12 @@ class PiecewisePolynomial:
                 shift, factors, powers = _derivative_tables(n)
                 stack = self.coefficients.transpose(2, 0, 1).take(shift, axis=0)
                 stack *= factors
-                stack *= ((1.0 / self.intervals) ** powers)[:, :, None]
+                stack *= ((1.0 / self._spans) ** powers)[:, :, None]
             else:  # many: one differentiation at a time, each a product over contiguous (m, dof) blocks
                 stack = np.zeros((n, n, m, dof))
                 stack[:, 0] = self.coefficients.transpose(2, 0, 1)
                 if n > 1:  # d/dt of sum c_k tau^k = sum k c_k tau^(k-1) / h
-                    inverse_h = np.repeat(1.0 / self.intervals, dof).reshape(m, dof)  # full, not broadcast: numpy's
+                    inverse_h = np.repeat(1.0 / self._spans, dof).reshape(m, dof)  # full, not broadcast: numpy's
                     factors = _ramp(n - 1)[:, None, None] * inverse_h  # inner loops then run over m * dof, not dof
                     for r in range(1, n):
                         np.multiply(stack[1 : n - r + 1, r - 1], factors[: n - r], out=stack[: n - r, r])
@@ -152,7 +155,7 @@ class PiecewisePolynomial:
         """locate for times (T,) known to lie within the breaks (up to rounding); outside, the first/last
         segment's tau falls outside [0, 1] (continuation)."""
         index = self.breaks[1:-1].searchsorted(t, side="right")  # the interior breaks: already in [0, m-1]
-        return index, (t - self.breaks.take(index)) / self.intervals.take(index)
+        return index, (t - self.breaks.take(index)) / self._spans.take(index)
 
     def __call__(self, t, nu: int = 0, extrapolate: bool | None = None) -> np.ndarray:
         """d^nu q/dt^nu at times t [units/s^nu]: shape np.shape(t) + (dof,), so (dof,) for a scalar t and
@@ -276,7 +279,7 @@ class PiecewisePolynomial:
         if basis == "normalized":
             return c
         n = c.shape[2]
-        local = c / self.intervals[:, None, None] ** _indices(n)
+        local = c / self._spans[:, None, None] ** _indices(n)
         if basis == "local":
             return local
         if basis != "absolute":

@@ -18,6 +18,22 @@ import httpx
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 START_TIMEOUT_S = 60
+SLEEP_ROUTE_SERVE = """
+import sys
+
+import api.workers
+
+api.workers.PRELOAD.append("tests.held_batch")  # the solver workers hold batch chunks of 'hold-the-worker' items
+import api.app
+from tests.slow_app import with_sleep_route
+
+with_sleep_route(api.app.app)  # one uvicorn process imports api.app:app from here: the object with the route
+from api.cli import main
+
+sys.exit(main(sys.argv[1:]))
+"""
+"""``planner serve ARGS`` with ``POST /test-only/sleep`` added (tests.slow_app), and batch items whose id starts with
+``tests.held_batch.HOLD_PREFIX`` holding their worker: ``python -c SLEEP_ROUTE_SERVE serve ...``."""
 
 
 @dataclass(frozen=True)
@@ -41,17 +57,27 @@ def free_loopback_port() -> int:
 
 
 @contextlib.contextmanager
-def running_server(*extra_args: str, env: dict | None = None, workers: int = 1, settle_s: float = 0.0, open_files: int | None = None):
+def running_server(
+    *extra_args: str,
+    env: dict | None = None,
+    workers: int = 1,
+    settle_s: float = 0.0,
+    open_files: int | None = None,
+    sleep_route: bool = False,
+):
     """Start ``planner serve --workers N`` (``python -m api.cli serve``) on 127.0.0.1 in its own process group, wait for /healthz 200
     (then ``settle_s`` more, e.g. for every uvicorn worker to warm), yield a LiveServer, always stop it.
 
-    open_files: the server's RLIMIT_NOFILE (soft and hard), to test how it copes with few file descriptors."""
+    open_files: the server's RLIMIT_NOFILE (soft and hard), to test how it copes with few file descriptors.
+    sleep_route: add ``POST /test-only/sleep?seconds=S`` (tests.slow_app), a request slow by construction, and hold the batch
+    items whose id starts with ``tests.held_batch.HOLD_PREFIX`` (tests.held_batch); one worker only."""
+    if sleep_route and workers != 1:
+        raise ValueError("sleep_route needs workers=1: more uvicorn workers import api.app afresh, without the route")
     port = free_loopback_port()
     log = tempfile.TemporaryFile()
     command = [
         sys.executable,
-        "-m",
-        "api.cli",
+        *(["-c", SLEEP_ROUTE_SERVE] if sleep_route else ["-m", "api.cli"]),
         "serve",
         "--host",
         "127.0.0.1",

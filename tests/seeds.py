@@ -23,4 +23,5 @@ HEAVY_MIN_TIME = {
     "toppra": {"gridpoints": 20_000},
     "optimized_durations": {"max_wall_time_s": 15, "max_iterations": 2000},
 }
-"""Many seconds of TOPP-RA at 20,000 gridpoints, then duration optimization: holds a worker to any deadline."""
+"""TOPP-RA at 20,000 gridpoints (about 1 s on a quiet machine), then duration optimization, which answers by the request's
+budget: a heavy body, but not one that outlasts a deadline (tests that need that use tests.slow_app or tests.held_batch)."""

@@ -133,7 +133,7 @@ def with_checks(body: str, where: str) -> str:
 
 def test_python_examples_run_and_show_what_they_compute(monkeypatch):
     monkeypatch.chdir(ROOT)
-    namespace = {"__name__": "readme", "__check_shown": check_shown}
+    namespace = {"__name__": "__main__", "__check_shown": check_shown}  # as a script: a block's `if __name__ == "__main__":` runs
     python = blocks(text(), "python")
     assert len(python) >= 6, "the README's Python examples were not found"
     shown = 0

@@ -25,9 +25,11 @@ up, the Dask scheduler cannot be reached or has no worker, or the first chunks a
 
 Request-level 422 (the whole batch refused, naming the field and the rule): a bad ``kind`` or ``fields``,
 ``items`` not a list or longer than ``PLANNER_MAX_BATCH_ITEMS`` (bigger jobs: ``planner batch IN.jsonl
-OUT.jsonl``), an ``id`` that is neither a string of at most ``MAX_ID_CHARS`` characters nor a 64-bit integer,
-an item that is no JSON object, a non-finite number (NaN, Infinity) or a lone surrogate anywhere, nesting deeper
-than ``MAX_ITEM_DEPTH``. What is wrong inside one well-formed body (a missing field, lists of different lengths,
+OUT.jsonl``), an ``id`` that is neither a string of at most ``planner.batching.MAX_ID_CHARS`` (256)
+characters nor a 64-bit integer, two items of one id (two equal ``id`` values, or an integer ``id`` equal to
+the index of an item without one: the rule of ``planner batch``, ``planner.batching.IdCheck``), an item that
+is no JSON object, a non-finite number (NaN, Infinity) or a lone surrogate anywhere, nesting deeper than
+``MAX_ITEM_DEPTH``. What is wrong inside one well-formed body (a missing field, lists of different lengths,
 an unknown method) is that item's error, as in ``planner batch``.
 """
 
@@ -50,6 +52,8 @@ from api.deps import PoolDep, SettingsDep, WorkerRunDep
 from api.schemas import SEED_SPLINE, ErrorResponse
 from api.workers import ARRIVAL_KEY, RequestCancelled, RequestDeadlineExceeded, budget_margin_s
 from planner import InvalidProblem, PlannerError, SolverTimeout
+from planner.batching import ChunkOutput, IdCheck, error_json
+from planner.errors import InputCrashedSolver
 from planner.messages import bounded_text
 
 logger = logging.getLogger("api.batch")
@@ -63,14 +67,10 @@ CHUNKS_PER_WORKER = 4
 quarter of a worker's share lost (at most) when an item past the deadline has its worker killed."""
 MAX_CHUNK_ITEMS = 250
 """Largest chunk sent to a solver worker (about 40 ms of seed plans; the pickled bodies stay small)."""
-MAX_ID_CHARS = 256
-"""Longest string ``id``."""
 MAX_ITEM_DEPTH = 32
 """Deepest nesting of arrays and objects in an item (a valid body nests a few levels)."""
 MAX_PROBLEMS = 20
 """Request-level problems reported at most (the error body says how many more)."""
-ID_RANGE = 2**63
-"""An integer ``id`` is in [-2**63, 2**63)."""
 DASK_CONNECT_TIMEOUT_S = 5.0
 """Longest wait to connect to PLANNER_DASK_SCHEDULER (less when the deadline is nearer)."""
 DASK_GRACE_S = 1.0
@@ -167,17 +167,6 @@ class BatchResponse(BaseModel):
 # ---------- request-level checks ----------
 
 
-def id_problem(value: Any) -> str | None:
-    """Why ``value`` cannot be an item's id, or None."""
-    if isinstance(value, bool) or not isinstance(value, (int, str)):
-        return f"id must be a string or an integer, got {type(value).__name__}"
-    if isinstance(value, int) and not -ID_RANGE <= value < ID_RANGE:
-        return f"id must be a 64-bit integer (in [-2**63, 2**63)), got one of {len(str(abs(value)))} digits"
-    if isinstance(value, str) and len(value) > MAX_ID_CHARS:
-        return f"id must be at most {MAX_ID_CHARS} characters, got {len(value)}"
-    return None
-
-
 def _valid_unicode(text: str) -> bool:
     if text.isascii():
         return True
@@ -194,8 +183,10 @@ def _not_finite(value: float) -> str:
 
 def item_problems(items: list) -> list[dict]:
     """The request-level problems of ``items`` [{"loc", "msg", "type"}] (locations inside the body), at most
-    MAX_PROBLEMS + 1: bad ids, non-finite numbers, lone surrogates (in strings and keys), too deep nesting."""
+    MAX_PROBLEMS + 1: bad or repeated ids (``planner.batching.IdCheck``, the rule of ``planner batch``), non-finite
+    numbers, lone surrogates (in strings and keys), too deep nesting."""
     problems: list[dict] = []
+    ids = IdCheck(0, lambda index: f"items[{index}]")
 
     def add(loc: tuple, msg: str, kind: str) -> bool:
         problems.append({"loc": loc, "msg": msg, "type": kind})
@@ -209,10 +200,9 @@ def item_problems(items: list) -> list[dict]:
         return False
 
     for index, item in enumerate(items):
-        if isinstance(item, dict) and "id" in item:
-            reason = id_problem(item["id"])
-            if reason is not None and add(("items", index, "id"), reason, "invalid_id"):
-                return problems
+        reason = ids.problem(index, item)
+        if reason is not None and add(("items", index, "id"), reason, "duplicate_id" if "also the id of" in reason else "invalid_id"):
+            return problems
         stack = [(item, ("items", index), 0)]
         while stack:
             value, loc, depth = stack.pop()
@@ -326,6 +316,32 @@ class Tally:
         return b'{"items":[' + items + b'],"counts":' + orjson.dumps(counts) + b"}"
 
 
+async def isolating_crashes(kind: str, fields, chunk: list, run_in_worker):
+    """The ChunkOutput of ``chunk`` run on the pool. When an item makes the solver process die (InputCrashedSolver: two
+    workers died under the chunk), the chunk is halved until that item is alone: it gets the error (422-class, its own),
+    and every other item its answer."""
+    try:
+        return await run_in_worker(POOL_TASK, kind, fields, chunk)
+    except InputCrashedSolver as error:
+        if len(chunk) == 1:
+            (default, body), item_error = chunk[0], error_json(error)
+            identifier = body["id"] if isinstance(body, dict) and "id" in body else default  # ids checked by check_batch
+            line = orjson.dumps({"id": identifier, "status": "error", "error": item_error}, option=orjson.OPT_APPEND_NEWLINE)
+            return ChunkOutput(1, {"error": 1}, {item_error["type"]: 1}, [], 0.0, lines=line, nbytes=len(line))
+        half = len(chunk) // 2
+        first = await isolating_crashes(kind, fields, chunk[:half], run_in_worker)
+        second = await isolating_crashes(kind, fields, chunk[half:], run_in_worker)
+        return ChunkOutput(
+            first.count + second.count,
+            dict(Counter(first.statuses) + Counter(second.statuses)),
+            dict(Counter(first.error_types) + Counter(second.error_types)),
+            first.slowest + second.slowest,
+            first.seconds + second.seconds,
+            lines=first.lines + second.lines,
+            nbytes=first.nbytes + second.nbytes,
+        )
+
+
 async def on_pool(items: list, kind: str, fields, pool, run_in_worker, deadline: float) -> Tally:
     """Every chunk of ``items`` run on the solver pool, one chunk per worker in flight, none sent past ``deadline``
     (monotonic s)."""
@@ -342,7 +358,7 @@ async def on_pool(items: list, kind: str, fields, pool, run_in_worker, deadline:
                 )
                 continue
             try:
-                output = await run_in_worker(POOL_TASK, kind, fields, chunk)
+                output = await isolating_crashes(kind, fields, chunk, run_in_worker)
             except RequestCancelled:
                 raise
             except RequestDeadlineExceeded as error:

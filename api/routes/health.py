@@ -1,4 +1,7 @@
-"""GET /healthz: readiness. 200 once the solvers are warm and every solver worker is up (or being replaced), else 503."""
+"""GET /healthz: readiness. 200 once the solvers are warm and every solver worker is up (or being replaced), else 503.
+
+The server answers from its first moment: the warm-up (compiled kernels, solver plugins, solver workers) runs in the
+background, and /healthz says 503 ``starting`` until it is done (``api.app.warm_up_service``)."""
 
 from __future__ import annotations
 
@@ -25,7 +28,8 @@ class SolverWorkers(BaseModel):
 
 class Health(BaseModel):
     status: Literal["ok", "starting", "degraded"] = Field(
-        description="ok: ready; starting: the solvers are not warm yet; degraded: solver workers are missing and could not be replaced."
+        description="ok: ready; starting: the warm-up (compiled kernels, solver plugins, solver workers) is still running; "
+        "degraded: solver workers are missing and could not be replaced, or the warm-up failed (logged)."
     )
     solver_workers: SolverWorkers | None = Field(None, description="The solver pool's strength (absent while starting).")
 
@@ -38,6 +42,8 @@ class Health(BaseModel):
     responses={503: {"model": Health, "description": "Starting (solvers not warm yet), or degraded (solver workers missing)."}},
 )
 async def healthz(request: Request, pool: PoolDep):
+    if getattr(request.app.state, "warm_up_failed", False):
+        return JSONResponse(status_code=503, content={"status": "degraded"})
     if not getattr(request.app.state, "ready", False):
         return JSONResponse(status_code=503, content={"status": "starting"})
     strength = pool.status()

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Union
 
-from fastapi import APIRouter, Body, Response
+from fastapi import APIRouter, Body, Query, Request, Response
 from pydantic import BaseModel, Field
 
 from api.deps import WorkerRunDep
-from api.responses import NumpyJSONResponse
+from api.responses import NumpyJSONResponse, asks_for_csv, refuse_csv
 from api.schemas import SEED_QUINTIC, SEED_SPLINE, Binding, ErrorResponse
 from planner.families import MethodName
 from planner.min_time.schema import MIN_TIME_MODELS
@@ -107,11 +107,22 @@ MinTimeBody = Annotated[AnyMinTimeRequest, Body(openapi_examples=MIN_TIME_EXAMPL
     responses={
         200: {"model": MinTimeResponse, "description": "One entry per method; a failing method never fails the request."},
         413: {"model": ErrorResponse, "description": "Request body over the size cap (PLANNER_MAX_BODY_BYTES)."},
-        422: {"model": ErrorResponse, "description": "A field breaks a rule (limits are required)."},
+        422: {
+            "model": ErrorResponse,
+            "description": "A field breaks a rule (limits are required), or CSV was asked for (format=csv, Accept: text/csv).",
+        },
         503: {"model": ErrorResponse, "description": "The request ran past its deadline (the solver worker was stopped)."},
     },
 )
-async def min_time(body: MinTimeBody, run_in_worker: WorkerRunDep) -> Response:
+async def min_time(
+    body: MinTimeBody,
+    run_in_worker: WorkerRunDep,
+    request: Request,
+    format: Annotated[
+        Literal["json", "csv"] | None,
+        Query(description="json (the default). csv is refused with a 422: the comparison is not one table of samples."),
+    ] = None,
+) -> Response:
     """A plan body (any family) with `limits`; optional `methods`, per-method options and `include_samples`.
 
     `uniform_scaling` is the exact minimal uniform factor; `toppra` retimes the same path time-optimally;
@@ -120,6 +131,10 @@ async def min_time(body: MinTimeBody, run_in_worker: WorkerRunDep) -> Response:
     A task-plan body (`"method": "task_plan"`) asks for the minimum time along its task path: uniform scaling of the
     timing law, and TOPP-RA on the joint path q(s) under the robot's joint limits (ruckig: not_applicable).
     """
+    if asks_for_csv(format, request.headers.get("accept")):  # refused before any work, never answered as JSON instead
+        refuse_csv(format, "POST /v1/min-time", "its methods' durations, ratios and profiles on their own instants are not one table")
     if isinstance(body, TaskMinTimeRequest):  # along a task path: uniform scaling and TOPP-RA on q(s)
         return Response(await run_in_worker("task_min_time", body), media_type="application/json")
+    if body.robot_pending:  # a URDF robot: the body itself (parsed already), validated in full and its robot built in the worker
+        return Response(await run_in_worker("min_time", await request.json()), media_type="application/json")
     return Response(await run_in_worker("min_time", body), media_type="application/json")  # JSON bytes

@@ -28,8 +28,10 @@ PlanBody = Annotated[PlanProblem, Body(openapi_examples=PLAN_EXAMPLES)]
 
 
 def runs_in_worker(problem, settings: Settings) -> bool:
-    """True for the plans that could run long: enforce_limits QPs, and sizes above the in-process thresholds."""
-    if getattr(problem, "enforce_limits", False):
+    """True for the plans that could run long, or that carry untrusted model text: a URDF robot (always: its build was left
+    pending here, ``Problem.robot_pending``), enforce_limits QPs, and sizes above the in-process thresholds, the robot's work
+    counted too (a forward kinematics, Jacobian and SVD per sample instant: ``inprocess_max_robot_samples``)."""
+    if problem.robot_pending or getattr(problem, "enforce_limits", False):
         return True
     knots, dof = problem.knot_positions.shape
     if knots * dof > settings.inprocess_max_knots_x_joints:
@@ -39,6 +41,8 @@ def runs_in_worker(problem, settings: Settings) -> bool:
     else:
         with np.errstate(over="ignore"):  # inf for a denormal period: the worker refuses it with the caps' message
             samples = (problem.knot_times[-1] - problem.knot_times[0]) / problem.sample_period + 2
+    if problem.robot is not None and samples > settings.inprocess_max_robot_samples:
+        return True
     return samples * dof > settings.inprocess_max_sample_values
 
 
@@ -94,7 +98,8 @@ async def plan(
             loc=("profile_format",),
         )
     if runs_in_worker(problem, settings):  # awaited without a thread; 503 at once when the queue is full
-        data = await run_in_worker("plan", problem)  # JSON bytes
+        # a pending URDF robot: the body itself (parsed already, cached by the request), validated in full and built in the worker
+        data = await run_in_worker("plan", await request.json() if problem.robot_pending else problem)  # JSON bytes
         if csv:
             return await run_in_threadpool(_csv_response, orjson.loads(data)["samples"], problem)
         return Response(data, media_type="application/json")

@@ -6,10 +6,14 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Body, Query, Response
+import orjson
+from fastapi import APIRouter, Body, Query, Request, Response
+from starlette.concurrency import run_in_threadpool
 
 from api.deps import WorkerRunDep
+from api.responses import CSV_MEDIA_TYPE, asks_for_csv
 from api.schemas import ErrorResponse
+from planner.contract import csv_text
 from planner.task.schema import TaskPlanRequest
 
 router = APIRouter(prefix="/v1", tags=["task-plan"])
@@ -51,13 +55,43 @@ ERRORS = {
 }
 
 
-@router.post("/task-plan", summary="Plan a Cartesian (task-space) path for a robot", response_model=None, responses=ERRORS)
-async def task_plan(body: TaskPlanBody, run_in_worker: WorkerRunDep) -> Response:
+@router.post(
+    "/task-plan",
+    summary="Plan a Cartesian (task-space) path for a robot",
+    response_model=None,
+    responses={
+        200: {
+            "content": {"application/json": {}, CSV_MEDIA_TYPE: {"schema": {"type": "string"}}},
+            "description": "The joint motion and its report; with format=csv (or Accept: text/csv) the joint samples as CSV.",
+        },
+        **ERRORS,
+    },
+)
+async def task_plan(
+    body: TaskPlanBody,
+    run_in_worker: WorkerRunDep,
+    request: Request,
+    format: Annotated[
+        Literal["json", "csv"] | None,
+        Query(description="csv: the joint samples as text/csv (as `Accept: text/csv`), joints named by the robot; json: the JSON response."),
+    ] = None,
+) -> Response:
     """A path for the robot's tip (`line` or `waypoints`) in a task space (`planar`, `position`, `pose`), timed by a
     timing law s(t), mapped to the joints `pointwise` (inverse kinematics at every sample) or by a `joint_spline`
     through the IK configurations. The answer: joint and task samples, the worst task error by forward kinematics,
-    sigma_min(J) and `singular` events, branch switches, peaks, `limits_check` and the uniform time scaling."""
-    return Response(await run_in_worker("task_plan", body), media_type="application/json")  # JSON bytes
+    sigma_min(J) and `singular` events, branch switches, peaks, `limits_check` and the uniform time scaling.
+    With `?format=csv` or `Accept: text/csv` the answer is the joint samples only, as POST /v1/plan's CSV:
+    `time [s]`, then position, velocity and acceleration per joint, named by the robot's joints."""
+    data = await run_in_worker("task_plan", body)  # JSON bytes
+    if asks_for_csv(format, request.headers.get("accept")):
+        return await run_in_threadpool(_csv_response, data)
+    return Response(data, media_type="application/json")
+
+
+def _csv_response(data: bytes) -> Response:
+    """The joint samples of a task plan's JSON answer as text/csv, joints named by the robot."""
+    answer = orjson.loads(data)
+    return Response(csv_text(answer["samples"], answer["robot"]["joint_names"]), media_type=CSV_MEDIA_TYPE)
 
 
 @router.post(

@@ -1,4 +1,6 @@
 // The page: list the worked problems, edit a body, Plan / Min-time, show the figure, key numbers and errors.
+// A task-plan body ("method": "task_plan") is planned by POST /v1/task-plan and drawn by /v1/task-plan/plot;
+// every other body by /v1/plan and /v1/plot. Min-time takes either (POST /v1/min-time).
 "use strict";
 
 const $ = (id) => document.getElementById(id);
@@ -92,8 +94,8 @@ async function postJson(path, body) {
   return { ok: response.ok, status: response.status, payload };
 }
 
-async function showFigure(query, body, caption) {
-  const response = await fetch(`/v1/plot?${query}`, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
+async function showFigure(url, body, caption) {
+  const response = await fetch(url, { method: "POST", headers: { "content-type": "application/json" }, body: JSON.stringify(body) });
   if (!response.ok) {
     let payload = null;
     try { payload = await response.json(); } catch (_) {}
@@ -148,6 +150,58 @@ function readBodyQuiet() {
 
 function jointName(body, j) {
   return Array.isArray(body.joint_names) && body.joint_names[j] ? body.joint_names[j] : `joint ${j}`;
+}
+
+function isTaskBody(body) {
+  // a task-plan body names its method "task_plan" (the default of POST /v1/task-plan, so a body with a path and no method is one too)
+  return body.method === "task_plan" || (body.method === undefined && "path" in body && "robot" in body);
+}
+
+function renderTaskPlan(r) {
+  const box = $("numbers");
+  const names = { joint_names: r.robot.joint_names };
+  const sing = r.singularity;
+  const key = el("div", { class: "key" },
+    el("div", {}, "robot", el("b", { id: "robot" }, `${r.robot.name} (${r.robot.dof} joints)`)),
+    el("div", {}, "duration", el("b", { id: "duration" }, `${fmt(r.duration)} s`)),
+    el("div", {}, "samples", el("b", {}, r.samples.time.length)),
+    el("div", {}, "task error", el("b", { id: "task-error" }, `${r.task_error.position.toExponential(1)} m, ${r.task_error.orientation.toExponential(1)} rad`)),
+    el("div", {}, "min σ(J)", el("b", { id: "sigma-min", class: sing.events.length ? "bad" : "" }, `${fmt(sing.sigma_min, 4)} at ${fmt(sing.time, 4)} s`)),
+    el("div", {}, "limits", el("b", { id: "limits-state", class: r.limits_check ? (r.limits_check.satisfied ? "ok" : "bad") : "" },
+      r.limits_check ? (r.limits_check.satisfied ? "satisfied" : "violated") : "none given")));
+  if (r.time_scaling) {
+    const s = r.time_scaling;
+    key.append(el("div", {}, `scaling factor (${s.applied ? "applied" : "reported"})`, el("b", { id: "scaling-factor" }, fmt(s.factor, 5))));
+    if (s.binding) key.append(el("div", {}, "binding", el("b", {}, `${jointName(names, s.binding.joint)} ${s.binding.quantity}`)));
+  }
+  box.append(key);
+  const rows = [];
+  for (let j = 0; j < r.robot.dof; j++) {
+    const row = [jointName(names, j), r.robot.joint_types[j]];
+    for (const q of ["velocity", "acceleration", "jerk"]) {
+      const p = r.peaks[q][j];
+      row.push(`${fmt(p.value)} @ ${fmt(p.time, 5)} s`);
+    }
+    rows.push(row);
+  }
+  const t = table(["joint", "type", "velocity", "acceleration", "jerk"], rows);
+  t.id = "joint-peaks";
+  box.append(el("h3", {}, `Joint peaks (over the ${r.peaks_from})`), t);
+  const tp = r.task_peaks;
+  box.append(el("p", {}, `Tip peaks: linear velocity ${fmt(tp.linear_velocity.value, 5)}, angular velocity ${fmt(tp.angular_velocity.value, 5)}, ` +
+    `linear acceleration ${fmt(tp.linear_acceleration.value, 5)}, angular acceleration ${fmt(tp.angular_acceleration.value, 5)}.`));
+  if (sing.events.length) {
+    box.append(el("p", { class: "bad" }, "Singular: " + sing.events
+      .map((e) => `σ(J) ${fmt(e.minimum, 3)} < ${fmt(sing.threshold)} from ${fmt(e.start_time, 4)} to ${fmt(e.end_time, 4)} s`).join("; ")));
+  }
+  if (r.ik.branch_switches.length) box.append(el("p", { class: "bad" }, `IK branch switches: ${r.ik.branch_switches.length}`));
+  if (r.limits_check && r.limits_check.violations.length) {
+    box.append(el("p", { class: "bad" }, "Violations: " + r.limits_check.violations
+      .map((v) => `${jointName(names, v.joint)} ${v.quantity} |${fmt(v.peak)}| > ${fmt(v.limit)} at ${fmt(v.time, 5)} s`).join("; ")));
+  }
+  for (const note of [...r.ik.notes, ...(r.time_scaling ? r.time_scaling.notes : [])]) box.append(el("p", { class: "muted" }, note));
+  const expected = expectedSummary("/v1/task-plan", r);
+  if (expected) box.append(expected);
 }
 
 function renderPlan(body, r) {
@@ -213,17 +267,24 @@ async function run(kind) {
   for (const b of [$("plan-button"), $("min-time-button")]) b.disabled = true;
   $("busy").hidden = false;
   try {
-    if (kind === "plan") {
+    if (kind === "plan" && isTaskBody(body)) {
+      const { ok, status, payload } = await postJson("/v1/task-plan", body);
+      if (!ok) return showErrors(status, payload);
+      renderTaskPlan(payload);
+      await showFigure("/v1/task-plan/plot?format=png", body,
+        "The tip's path (target dashed, achieved solid) with the robot at a few instants; joint position, velocity and acceleration (limits dashed); σ_min(J) with its threshold.");
+    } else if (kind === "plan") {
       const { ok, status, payload } = await postJson("/v1/plan", body);
       if (!ok) return showErrors(status, payload);
       renderPlan(body, payload);
-      await showFigure(`format=png&jerk=${$("jerk").checked}`, body,
+      await showFigure(`/v1/plot?format=png&jerk=${$("jerk").checked}`, body,
         body.time_scaling === "none" || !body.limits ? "Planned motion." : "Planned motion (light) and uniformly scaled motion (solid); limits dashed, knots as dots.");
     } else {
       const { ok, status, payload } = await postJson("/v1/min-time", body);
       if (!ok) return showErrors(status, payload);
       renderMinTime(payload);
-      await showFigure("format=png&kind=min-time", body, "Velocity (and acceleration) profiles of the min-time methods; limits dashed.");
+      if (isTaskBody(body)) $("numbers").append(el("p", { class: "muted" }, "Along a task path: Plan draws the path's figure (the min-time figure is for joint-space bodies)."));
+      else await showFigure("/v1/plot?format=png&kind=min-time", body, "Velocity (and acceleration) profiles of the min-time methods; limits dashed.");
     }
   } catch (error) {
     showMessage(`the request failed: ${error.message || error}`);

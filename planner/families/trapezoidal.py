@@ -103,7 +103,7 @@ class PointToPointProblem(Problem):
             check_joint_count(field, getattr(self, field), dof)
         needed = self.REQUIRED_WITH_DURATION if self.duration is not None else self.REQUIRED
         missing = []
-        for quantity in needed:
+        for quantity in () if self.robot_pending else needed:  # a pending URDF robot's limits are checked where it is built
             values = self.limit_arrays.get(quantity)
             if values is None:
                 missing.append(f"limits.{quantity}")
@@ -116,6 +116,8 @@ class PointToPointProblem(Problem):
             raise rule_error("duration", f"duration is for a single move (2 positions), got {len(self.positions)} positions; leave it out for vias")
         if self.duration is not None and not math.isfinite(start + self.duration):
             raise rule_error("duration", f"start_time + duration = {start!r} + {self.duration!r} overflows floating point")
+        if self.robot_pending:  # the profiles need the robot's limits: planned when the body is validated again in a solver worker
+            return self
         started = time.perf_counter()
         try:
             trajectory, info = self.plan_profiles()

@@ -86,7 +86,7 @@ class ViaPointsProblem(Problem):
         if self.degree == 3 and self.minimize == "snap":
             raise rule_error("minimize", "minimize 'snap' is identically zero for degree 3; use acceleration or jerk")
         if self.enforce_limits:
-            if not self.limit_arrays and self.position_bounds is None:
+            if not self.limit_arrays and self.position_bounds is None and not self.robot_pending:
                 raise rule_error("enforce_limits", "enforce_limits needs limits (position, velocity, acceleration or jerk)")
             if len(self.times) > CAPS.max_qp_knots:
                 raise rule_error("cap", f"enforce_limits accepts at most {CAPS.max_qp_knots} knots, got {len(self.times)}")

@@ -95,9 +95,12 @@ STATIONARY = "the planned motion is stationary: there is no minimum time to find
 
 
 def solve_min_time(request, time_budget_s: float | None = None) -> dict:
-    """Compare the requested methods on a validated request; the response holds numpy arrays.
+    """Compare the requested methods on a validated request (or a body, validated here: the service sends a body whose URDF
+    robot the server left pending); the response holds numpy arrays.
 
     time_budget_s: seconds the whole comparison may take (the serving deadline), None for no bound."""
+    if isinstance(request, dict):
+        request = parse_min_time(request)
     with overflow_is_typed():
         return _solve_min_time(request, time_budget_s)
 

@@ -29,6 +29,10 @@ orders, the degrees, the joint count, the limited quantities, free_knot_states, 
 ``DurationNLP`` (SX graph, IPOPT instance, iteration callback), cached per thread (an IPOPT instance and its
 callback hold per-solve state). Values, limits, the movable taus and the bounds are its call arguments.
 ``BUILDS`` counts the graphs built.
+
+The deadline holds by prediction: nothing starts that would end past it by its predicted cost: the build
+(BUILD_SECONDS_PER_ROW per row), an IPOPT iteration (the longest one of the solve so far, by the iteration
+callback), an answer's verification (the costliest one so far; each solve ends that long before the deadline).
 """
 
 from __future__ import annotations
@@ -368,8 +372,8 @@ class DurationNLP:
     def solve(self, h0, x0, values, taus, limits_lower, limits_upper, h_bounds, weight, cost_scale, deadline, max_iterations, multipliers=None):
         """One IPOPT solve. h0 (m,), x0 (n_vars, dof): the start; values (value rows, dof); taus (n_taus,); limits_lower,
         limits_upper: (quantities, dof) bounds of the limit rows (normalized); h_bounds: (lower, upper) (m,) each;
-        deadline: perf_counter() instant; multipliers: {"lam_g", "lam_x"} of a previous solve, or None.
-        Returns (h, x, multipliers, stats)."""
+        deadline: perf_counter() instant (no iteration predicted to end past it starts); multipliers: {"lam_g", "lam_x"}
+        of a previous solve, or None. Returns (h, x, multipliers, stats {status, iterations, timed_out})."""
         c = self.collocation
         lower = np.concatenate([np.zeros(self.n_equalities * self.dof + self.n_stationarity), limits_lower[c.quantity, c.joint]])
         upper = np.concatenate([np.zeros(self.n_equalities * self.dof + self.n_stationarity), limits_upper[c.quantity, c.joint]])
@@ -397,7 +401,9 @@ class DurationNLP:
         h = solution[: self.m]
         x = solution[self.m : self.m + x0.size].reshape(x0.shape, order="F")
         kept = {"x": solution, "lam_g": np.asarray(result["lam_g"]).ravel(), "lam_x": np.asarray(result["lam_x"]).ravel()}
-        return h, x, kept, {"status": stats.get("return_status", "unknown"), "iterations": int(stats.get("iter_count", 0))}
+        status = stats.get("return_status", "unknown")
+        timed_out = status == STOPPED and self.callback.timed_out
+        return h, x, kept, {"status": status, "iterations": int(stats.get("iter_count", 0)), "timed_out": timed_out}
 
 
 def _row_matrix(layout, segments: np.ndarray, tau: int, order: int) -> sparse.csr_matrix:
@@ -427,7 +433,8 @@ def _cost(ca, layout, h, x, order: int) -> list:
 
 
 class _IterationCallback:
-    """IPOPT's iteration callback: stops the solve at a deadline or an iteration count (set per solve by arm)."""
+    """IPOPT's iteration callback: stops the solve before a deadline or at an iteration count (set per solve by arm);
+    timed_out: the deadline stopped it."""
 
     def __new__(cls, n_x: int, n_g: int, n_p: int):
         import casadi as ca
@@ -435,11 +442,12 @@ class _IterationCallback:
         class Callback(ca.Callback):
             def __init__(self):
                 ca.Callback.__init__(self)
-                self.deadline, self.max_iterations, self.count = float("inf"), 10**9, 0
+                self.arm(float("inf"), 10**9)
                 self.construct("duration_nlp_iteration", {})
 
             def arm(self, deadline: float, max_iterations: int) -> None:
                 self.deadline, self.max_iterations, self.count = deadline, max_iterations, 0
+                self.last, self.step, self.timed_out = None, 0.0, False
 
             def get_n_in(self):
                 return ca.nlpsol_n_out()
@@ -466,8 +474,15 @@ class _IterationCallback:
                 return ca.Sparsity(0, 0)
 
             def eval(self, arguments):
+                """Stop when the iteration count is reached or the next iteration (as long as the longest one so far;
+                the first callback follows IPOPT's set-up, not an iteration) would end past the deadline."""
                 self.count += 1
-                return [1 if (self.count > self.max_iterations or time.perf_counter() > self.deadline) else 0]
+                now = time.perf_counter()
+                if self.last is not None:
+                    self.step = max(self.step, now - self.last)
+                self.last = now
+                self.timed_out = now + self.step > self.deadline
+                return [1 if (self.count > self.max_iterations or self.timed_out) else 0]
 
         return Callback()
 
@@ -573,7 +588,8 @@ class Outcome:
     """What the NLP found. durations: (m,) [s] of the best verified answer, or None when none beat the start;
     trajectory: that answer re-planned by the family; iterations: IPOPT iterations over every solve; solves: the
     solves run; status: IPOPT's status of the last solve; stopped: the wall time or max_iterations stopped it;
-    reason: why nothing was solved (None when something was)."""
+    timed_out: the wall time did (a solve, or a step left out because its predicted cost did not fit); reason: why
+    nothing was solved (None when something was)."""
 
     durations: np.ndarray | None = None
     trajectory: object = None
@@ -581,8 +597,35 @@ class Outcome:
     solves: int = 0
     status: str = "not_run"
     stopped: bool = False
+    timed_out: bool = False
     reason: str | None = None
     build_time_s: float = 0.0
+
+
+NOT_ENOUGH_TIME = "not enough time left to build the NLP of this structure"
+
+
+def nlp_quantities(request, limits: dict) -> tuple:
+    """The orders the NLP bounds, in its order: 0 with position bounds, then the limited quantities' (1 to 3)."""
+    from ..limits import QUANTITY_ORDER
+
+    return ((0,) if position_bounds(request) is not None else ()) + tuple(QUANTITY_ORDER[q] for q in limits)
+
+
+def start_reason(request, normalization, conditions, weight: float, free_knot_states: bool, deadline: float) -> str | None:
+    """Why the NLP cannot start on this request by a deadline (time.perf_counter() instant): it does not apply, or its
+    structure is not cached and its estimated build (BUILD_SECONDS_PER_ROW) would end past the deadline; None when it can."""
+    reason = applicable(conditions, normalization.limits)
+    if reason is not None:
+        return reason
+    dof = conditions.record.dof
+    quantities = nlp_quantities(request, normalization.limits)
+    if cached_nlp(structure_key(conditions, dof, quantities, free_knot_states, weight > 0)) is not None:
+        return None
+    estimate = BUILD_SECONDS_PER_ROW * estimated_rows(conditions.record.layout, dof, quantities)
+    if time.perf_counter() + estimate > deadline:
+        return f"{NOT_ENOUGH_TIME} (about {estimate:.2g} s; it is cached once built)"
+    return None
 
 
 def applicable(conditions: FamilyConditions | None, quantities: dict) -> str | None:
@@ -710,6 +753,7 @@ def optimize(
     free_knot_states: bool = False,
     conditions=None,
     incumbent_s: float | None = None,
+    verification_s: float = 0.0,
 ) -> Outcome:
     """Minimize the total duration of the request's family through its knots from a start (a PiecewisePolynomial on
     the request's clock, through the knots), in the normalized units of ``normalization``.
@@ -722,9 +766,12 @@ def optimize(
     candidate shorter than the start is returned. deadline: time.perf_counter() instant; max_iterations: IPOPT
     iterations per solve; conditions: the request's recorded conditions (record_conditions), recorded here if None;
     incumbent_s: the verified duration [s] an answer must beat, None for the start's (then the start must be verified:
-    a start that is not, e.g. another method's timing, comes with the best verified duration so far)."""
+    a start that is not, e.g. another method's timing, comes with the best verified duration so far); verification_s:
+    the predicted cost [s] of verifying an answer before one is measured (then the costliest measured): every solve
+    ends that long before the deadline so that its answer's verification does too, and no step starts whose
+    predicted cost would end past the deadline (``timed_out``)."""
     from ..analysis import position_check
-    from ..limits import QUANTITY_ORDER, ratio_within
+    from ..limits import ratio_within
     from ..trajectory import PiecewisePolynomial
     from .normalization import certification_factor, limit_ratios
     from .optimized_durations import replan
@@ -732,20 +779,17 @@ def optimize(
 
     limits = normalization.limits
     conditions = record_conditions(request) if conditions is None else conditions
-    reason = applicable(conditions, limits)
+    reason = start_reason(request, normalization, conditions, weight, free_knot_states, deadline)
     if reason is not None:
-        return Outcome(reason=reason)
+        return Outcome(reason=reason, timed_out=reason.startswith(NOT_ENOUGH_TIME))
     dof = start.dof
     bounds = position_bounds(request)
-    quantities = ((0,) if bounds is not None else ()) + tuple(QUANTITY_ORDER[q] for q in limits)
+    quantities = nlp_quantities(request, limits)
     smoothness = weight > 0
     key = structure_key(conditions, dof, quantities, free_knot_states, smoothness)
     outcome = Outcome()
     nlp = cached_nlp(key)
     if nlp is None:
-        estimate = BUILD_SECONDS_PER_ROW * estimated_rows(conditions.record.layout, dof, quantities)
-        if time.perf_counter() + estimate > deadline:
-            return Outcome(reason=f"not enough time left to build the NLP of this structure (about {estimate:.2g} s; it is cached once built)")
         nlp = build_nlp(key, conditions, dof, quantities, free_knot_states, smoothness)
         outcome.build_time_s = nlp.build_time_s
     structure = conditions.record.structure()
@@ -785,8 +829,24 @@ def optimize(
                 given_ends[(knot, block.order)] = values[at]  # (dof,) d^r q / dt^r in normalized units
             at += rows
 
+    verification = [verification_s]  # the costliest verification so far [s] (the caller's prediction before one)
+
+    def fits(seconds: float) -> bool:
+        """Whether a step of this predicted cost ends by the deadline (when not, the wall time stopped the NLP)."""
+        if time.perf_counter() + seconds <= deadline:
+            return True
+        outcome.timed_out = True
+        return False
+
     def verified(durations, coefficients):
         """(trajectory, normalized motion, within) of an answer: normalized durations (m,) and stacked coefficients."""
+        began = time.perf_counter()
+        try:
+            return _verified(durations, coefficients)
+        finally:
+            verification[0] = max(verification[0], time.perf_counter() - began)
+
+    def _verified(durations, coefficients):
         if free_knot_states:
             padded = nlp.layout.padded(coefficients)
             if exact_knots is not None:
@@ -815,7 +875,7 @@ def optimize(
                 worst = certification_factor(limit_ratios(normalized, limits)) * (1 + 1e-12)
             else:
                 worst = max(float(segment_factors(normalized, limits).max()), 1.0) * (1 + 1e-12)
-            if not np.isfinite(worst) or durations.sum() * worst >= best_total or time.perf_counter() >= deadline:
+            if not np.isfinite(worst) or durations.sum() * worst >= best_total or not fits(verification[0]):
                 return
             durations = durations * worst
             trajectory, normalized, within = verified(durations, coefficients)
@@ -824,16 +884,17 @@ def optimize(
                 return
 
     for _ in range(EXCHANGE_ROUNDS):
-        if time.perf_counter() >= deadline:
+        if not fits(verification[0]):
             outcome.stopped = True
             break
         h_new, x_new, warm, stats = nlp.solve(
-            h, x, values, taus, lower, upper, h_bounds, relative_weight, 1.0, deadline, max_iterations, multipliers=warm
+            h, x, values, taus, lower, upper, h_bounds, relative_weight, 1.0, deadline - verification[0], max_iterations, multipliers=warm
         )
         outcome.solves += 1
         outcome.iterations += stats["iterations"]
         outcome.status = stats["status"]
         outcome.stopped = outcome.status == STOPPED
+        outcome.timed_out = outcome.timed_out or stats["timed_out"]
         if not (np.all(np.isfinite(h_new)) and np.all(h_new > 0) and np.all(np.isfinite(x_new))):
             break
         trajectory, normalized, within = verified(h_new, x_new)

@@ -16,6 +16,14 @@ budget, whichever is less: anytime, the best verified durations so far are retur
    NLP having FAMILY_SHARE of the wall time; when it does not finish, first from a peer's timing (Ruckig per
    segment's with a jerk limit, TOPP-RA's without: ``peer_starts``), every answer verified, the shortest kept.
 
+The cap holds by prediction (``Budget``), since re-plans, checks, Ruckig's and TOPP-RA's runs and IPOPT's iterations
+cannot be cut: the time of ANSWER_VERIFICATIONS verifications (one timed on the uniformly scaled start) is kept for
+the answer, and a stage starts only when its predicted cost fits what is left: a per-segment scaling round (the
+costliest one so far), Ruckig's start and the peers' (per segment and joint), the NLP's build, an IPOPT iteration and
+an answer's verification (planner.min_time.duration_nlp), the polish (its simplex and its first m + 1 evaluations).
+Measured, 20,000-knot 7-joint spline with free_knot_states, max_wall_time_s 15 (2 shared cores): 35.0 s before
+(the 200 rounds in 11.3 s, then Nelder-Mead's 3.2 GB simplex), 14.1 s now (a loaded run: 67 rounds, then the cap).
+
 The shortest verified candidate is kept, so the answer is never worse than the start (itself never worse than
 uniform scaling) and always meets the limits by its exact peaks. Where the NLP does not apply (one segment, a
 family without linear conditions, ``enforce_limits``, more than NLP_MAX_SEGMENTS segments) a bounded
@@ -48,6 +56,39 @@ FREE_KNOT_FAMILIES = ("cubic_spline", "via_points")
 """The families whose interior knot states free_knot_states frees (splines through their knots, odd degree)."""
 START_ROUNDS = 12
 """Per-segment scaling rounds at most before the NLP (its start); without the NLP, max_iterations."""
+ANSWER_VERIFICATIONS = 3
+"""Time kept before the cap for the answer, in verifications (its exact peak ratio, its binding limits and the
+comparison's position check cost about one each), a verification timed on the uniformly scaled start."""
+FIRST_ROUND_VERIFICATIONS = 3
+"""A per-segment scaling round predicted before one is measured, in verifications (two re-plans, the factors and a
+verification: measured 56 ms against a 22 ms verification on the 20,000-knot 7-joint spline)."""
+POLISH_MAX_SEGMENTS = 5000
+"""Segments above which Nelder-Mead does not polish whatever the time: it holds an (m + 1, m) simplex (200 MB at 5000,
+3.2 GB at 20,000 segments, where building and sorting it took 23 s and overshot a 15 s cap by 20 s). Below, it runs
+only when its least cost (``_polish_cost``: the simplex and its m + 1 first evaluations) fits the time left."""
+POLISH_SECONDS_PER_SIMPLEX_ENTRY = 2e-7
+"""Building and sorting Nelder-Mead's simplex per entry [s], twice the measured 1e-7 (m = 5000: 2.5 s on 2 shared cores)."""
+RUCKIG_SECONDS_PER_SEGMENT_JOINT = 2e-4
+"""Ruckig per segment's durations (the jerk-limited start), predicted per segment and joint [s], twice the measured
+1e-4 (0.95 s for 5000 segments x 2 joints, 3-5e-5 at 200 x 7)."""
+PEER_SECONDS = 0.05
+PEER_SECONDS_PER_SEGMENT_JOINT = 2e-4
+"""A peer's start for the free NLP predicted [s]: PEER_SECONDS plus this per segment and joint (measured warm, TOPP-RA's
+at 200 grid points and Ruckig's: 20-50 ms at 20 to 200 segments x 7 joints)."""
+TOPPRA_IMPORT_SECONDS = 2.0
+"""Importing toppra, predicted where no earlier call did (measured 1.0-1.7 s; the service's workers import it at start)."""
+
+
+def peer_cost(context: MethodContext) -> float:
+    """The predicted cost [s] of ``peer_starts(context, conditions)``: TOPP-RA's without a jerk limit, Ruckig's with."""
+    import sys
+
+    cost = PEER_SECONDS + PEER_SECONDS_PER_SEGMENT_JOINT * context.trajectory.segment_count * context.trajectory.dof
+    if "jerk" not in context.normalization.limits and "toppra" not in sys.modules:
+        cost += TOPPRA_IMPORT_SECONDS
+    return cost
+
+
 BINDING_RATIO = 1 - 1e-6
 """A segment's peak at or above this share of its limit binds."""
 MAX_BINDING_REPORTED = 20
@@ -80,13 +121,39 @@ def replan(problem, start_time: float, durations: np.ndarray):
     return solve(problem.with_times(breaks), time_scaling="none").trajectory
 
 
-def _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_most, deadline):
+class Budget:
+    """The wall time of one run. deadline: time.perf_counter() instant of the cap; until: the deadline less the time
+    kept for building the answer (``keep``), the instant every stage ends by; capped: a stage stopped, or was left
+    out, because its predicted cost did not fit (the answer is the best verified one by then)."""
+
+    def __init__(self, deadline: float):
+        self.deadline = self.until = deadline
+        self.capped = False
+
+    def keep(self, seconds: float) -> None:
+        """Keep this long [s] before the deadline for building the answer."""
+        self.until = self.deadline - seconds
+
+    def fits(self, seconds: float) -> bool:
+        """Whether a step of this predicted cost [s] ends by ``until`` (when not, ``capped``)."""
+        if time.perf_counter() + seconds <= self.until:
+            return True
+        self.capped = True
+        return False
+
+
+def _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_most, budget: Budget, round_s: float):
     """The per-segment scaling fixed point (module docstring, step 1): (best durations (m,) [s] or None, its
-    re-planned trajectory or None, rounds run, durations of the last round)."""
+    re-planned trajectory or None, rounds run, a round's cost [s]). A round (its re-plans and checks cannot be cut)
+    starts only when it fits the budget by round_s, its predicted cost, then by the costliest round measured."""
     h = np.diff(scaled.breaks)
     best_h, best = None, None
-    rounds = 0
-    for rounds in range(1, rounds_at_most + 1):  # noqa: B007 (the count is reported after the loop)
+    rounds, measured = 0, 0.0
+    for _ in range(rounds_at_most):
+        if not budget.fits(measured or round_s):
+            break
+        began = time.perf_counter()
+        rounds += 1
         current = replan(request, start, h)
         factor = factors(current)
         worst = float(factor.max())
@@ -97,12 +164,13 @@ def _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_mo
             candidate = current if worst == 1.0 else replan(request, start, candidate_h)
             if feasible(candidate):
                 best_h, best = candidate_h, candidate
-        if np.max(np.abs(factor - 1.0)) < CONVERGED or time.perf_counter() > deadline:
+        measured = max(measured, time.perf_counter() - began)
+        if np.max(np.abs(factor - 1.0)) < CONVERGED:
             break
         step = np.clip(np.where(factor > 0, factor, 1.0 / STEP_CLIP), 1.0 / STEP_CLIP, STEP_CLIP)
         h = h * step
         h = np.maximum(h, 1e-6 * h.sum())
-    return best_h, best, rounds
+    return best_h, best, rounds, measured or round_s
 
 
 FAMILY_SHARE = 0.3
@@ -244,6 +312,7 @@ def run(context: MethodContext) -> MethodResult:
     started = time.perf_counter()
     wall_time = options.max_wall_time_s if budget_s is None else min(options.max_wall_time_s, budget_s)
     deadline = started + wall_time
+    budget = Budget(deadline)
 
     def factors(candidate):
         return segment_factors(normalization.motion(candidate), normalization.limits)
@@ -253,21 +322,28 @@ def run(context: MethodContext) -> MethodResult:
     def feasible(candidate) -> bool:
         return ratio_within(normalization.limit_ratio(normalization.motion(candidate))) and not position_check(candidate, bounds)
 
+    scaled_feasible = feasible(scaled)  # the fallback, verified here: its cost is a verification's
+    verification_s = time.perf_counter() - started
+    budget.keep(ANSWER_VERIFICATIONS * verification_s)
     start = trajectory.start_time
     conditions = duration_nlp.record_conditions(request)
     why_not = duration_nlp.applicable(conditions, normalization.limits)
     rounds_at_most = options.max_iterations if why_not is not None else min(START_ROUNDS, options.max_iterations)
-    best_h, best, rounds = _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_most, deadline)
+    best_h, best, rounds, round_s = _per_segment_scaling(
+        request, start, scaled, factors, feasible, rounds_at_most, budget, FIRST_ROUND_VERIFICATIONS * verification_s
+    )
     notes = []
-    peer_durations = ruckig_durations(context) if "jerk" in normalization.limits and trajectory.segment_count > 1 else None
-    if peer_durations is not None and time.perf_counter() < deadline:
-        ruckig_h, ruckig_best, more = _per_segment_scaling(
-            request, start, replan(request, start, peer_durations), factors, feasible, rounds_at_most, deadline
-        )
-        rounds += more
-        if ruckig_best is not None and (best_h is None or ruckig_h.sum() < best_h.sum() * (1 - 1e-12)):
-            best_h, best = ruckig_h, ruckig_best
-            notes.append("the start: per-segment scaling from Ruckig per segment's durations (shorter than from the uniformly scaled breaks)")
+    m, dof = trajectory.segment_count, trajectory.dof
+    if "jerk" in normalization.limits and m > 1 and budget.fits(RUCKIG_SECONDS_PER_SEGMENT_JOINT * m * dof + round_s):
+        peer_durations = ruckig_durations(context)
+        if peer_durations is not None and budget.fits(round_s):
+            ruckig_h, ruckig_best, more, round_s = _per_segment_scaling(
+                request, start, replan(request, start, peer_durations), factors, feasible, rounds_at_most, budget, round_s
+            )
+            rounds += more
+            if ruckig_best is not None and (best_h is None or ruckig_h.sum() < best_h.sum() * (1 - 1e-12)):
+                best_h, best = ruckig_h, ruckig_best
+                notes.append("the start: per-segment scaling from Ruckig per segment's durations (shorter than from the uniformly scaled breaks)")
     free_answer = False
     start_duration = None if best is None else best.duration
     family_best = best  # the family's own shortest verified answer (the free NLP's verified start)
@@ -278,13 +354,14 @@ def run(context: MethodContext) -> MethodResult:
     def free_from(label: str, start_motion, until: float, verified: bool) -> None:
         """The free_knot_states NLP from one start until a perf_counter() instant; its answer kept when shorter."""
         nonlocal best_h, best, free_answer, solver
-        if free["reason"] is not None or time.perf_counter() >= until:
+        if free["reason"] is not None or not budget.fits(round_s):
             free["tried"].append(f"{label}: not run (wall-time cap)")
             return
         incumbent = None if verified else (best.duration if best is not None else scaled.duration)
         answer = duration_nlp.optimize(
-            request, normalization, start_motion, until, options.max_iterations, options.weight_smoothness, True, conditions, incumbent
+            request, normalization, start_motion, until, options.max_iterations, options.weight_smoothness, True, conditions, incumbent, round_s
         )
+        budget.capped = budget.capped or answer.timed_out
         if answer.reason is not None:
             free["reason"] = answer.reason
             return
@@ -298,11 +375,12 @@ def run(context: MethodContext) -> MethodResult:
             best_h, best, free_answer, free["found"] = answer.durations, answer.trajectory, True, True
         free["tried"].append(f"{label} ({start_motion.duration:.6g} s): " + (f"{answer.durations.sum():.9g} s" if found else "nothing shorter"))
 
-    if why_not is None and time.perf_counter() < deadline:
-        family_deadline = min(deadline, started + FAMILY_SHARE * wall_time) if free_requested else deadline
+    if why_not is None and budget.fits(round_s):
+        family_deadline = min(budget.until, started + FAMILY_SHARE * wall_time) if free_requested else budget.until
         outcome = duration_nlp.optimize(
-            request, normalization, scaled, family_deadline, options.max_iterations, options.weight_smoothness, False, conditions
+            request, normalization, scaled, family_deadline, options.max_iterations, options.weight_smoothness, False, conditions, None, round_s
         )
+        budget.capped = budget.capped or (outcome.timed_out and family_deadline >= budget.until)
         if outcome.reason is not None:
             notes.append(f"the NLP was not run: {outcome.reason}; this is the per-segment scaling start")
         else:
@@ -312,13 +390,15 @@ def run(context: MethodContext) -> MethodResult:
         if outcome.durations is not None and (family_best is None or outcome.durations.sum() < family_best.duration * (1 - 1e-12)):
             family_best = outcome.trajectory
         if outcome.stopped:
-            share = f" (its share {FAMILY_SHARE:g} of it with free_knot_states)" if family_deadline < deadline else ""
+            share = f" (its share {FAMILY_SHARE:g} of it with free_knot_states)" if family_deadline < budget.until else ""
             notes.append(f"IPOPT stopped at the wall-time cap{share} or max_iterations ({outcome.solves} solves, {outcome.iterations} iterations)")
-        if free_requested and time.perf_counter() < deadline:
-            if outcome.stopped or outcome.reason is not None:  # the family's NLP did not finish: a peer's timing first
-                for label, start_motion in peer_starts(context, conditions):
-                    free_from(label, start_motion, deadline, verified=False)
-            free_from("the family's answer", family_best if family_best is not None else scaled, deadline, verified=True)
+        if free_requested and budget.fits(round_s):
+            free_can_start = duration_nlp.start_reason(request, normalization, conditions, options.weight_smoothness, True, budget.until)
+            if (outcome.stopped or outcome.reason is not None) and free_can_start is None:  # the family's NLP did not finish: a peer's timing first
+                if budget.fits(peer_cost(context)):
+                    for label, start_motion in peer_starts(context, conditions):
+                        free_from(label, start_motion, budget.until, verified=False)
+            free_from("the family's answer", family_best if family_best is not None else scaled, budget.until, verified=True)
     elif why_not is None:
         notes.append("no time was left for the NLP after the per-segment scaling start")
     if free_requested and why_not is None:
@@ -331,17 +411,20 @@ def run(context: MethodContext) -> MethodResult:
                 notes.append("free_knot_states: NLP starts (every answer verified, the shortest kept): " + "; ".join(free["tried"]))
             if not free["found"]:
                 notes.append("free_knot_states: the free knot states found nothing shorter than the family's own; this is the family's answer")
-    if why_not is not None and best is not None and best_h.size > 1 and time.perf_counter() < deadline:
-        polished = _polish(request, start, factors, feasible, best_h, deadline, options.max_iterations * POLISH_EVALUATIONS_PER_ROUND)
-        solver = "nelder_mead"
-        if polished is not None and polished[0].sum() < best_h.sum() * (1 - 1e-12):
-            best_h, best = polished
+    if why_not is not None and best is not None and best_h.size > 1:
+        if best_h.size > POLISH_MAX_SEGMENTS:
+            notes.append(f"no Nelder-Mead polish above {POLISH_MAX_SEGMENTS} segments (its simplex grows with their square)")
+        elif budget.fits(_polish_cost(best_h.size, round_s)):
+            polished = _polish(request, start, factors, feasible, best_h, budget, options.max_iterations * POLISH_EVALUATIONS_PER_ROUND, round_s)
+            solver = "nelder_mead"
+            if polished is not None and polished[0].sum() < best_h.sum() * (1 - 1e-12):
+                best_h, best = polished
     if options.free_knot_states and request.method not in FREE_KNOT_FAMILIES:
         notes.append(f"free_knot_states applies to {' and '.join(FREE_KNOT_FAMILIES)}, not {request.method}: the family's own continuity")
     if why_not is not None and trajectory.segment_count > 1:
         notes.append(f"the NLP does not apply ({why_not}): per-segment scaling and Nelder-Mead on the log-durations instead")
-    out_of_time = time.perf_counter() > deadline
-    if best is None and out_of_time and feasible(scaled):
+    out_of_time = budget.capped or time.perf_counter() > budget.until
+    if best is None and out_of_time and scaled_feasible:
         best = scaled
         notes.append("no re-planned candidate was verified before the wall-time cap: this is the uniformly scaled plan it started from")
     if best is None:
@@ -404,27 +487,43 @@ class _OutOfTime(Exception):
     pass
 
 
-def _polish(problem, start, factors, feasible, h, deadline, max_evaluations):
+def _polish_cost(segments: int, round_s: float) -> float:
+    """The least cost [s] of a polish that can find anything: building and sorting its (m + 1, m) simplex, its m + 1
+    first evaluations (a re-plan and the factors: half a round each) and a feasibility round (round_s: a round's)."""
+    return POLISH_SECONDS_PER_SIMPLEX_ENTRY * (segments + 1) * segments + (segments + 1) * round_s / 2 + round_s
+
+
+def _polish(problem, start, factors, feasible, h, budget: Budget, max_evaluations, round_s: float = 0.0):
     """Nelder-Mead on log h of T(h) = max_i f_i(h) * sum(h) (scale-free for rest-to-rest ends), then made feasible.
 
     factors(trajectory) -> (m,) segment factors, feasible(trajectory) -> bool: the exact checks. Ties the
-    fixed point cannot break (a peak at a knot shared by two segments, 4-3-4) are left here.
+    fixed point cannot break (a peak at a knot shared by two segments, 4-3-4) are left here. budget: everything
+    ends by its ``until``: the search stops where its next evaluation (the costliest so far) would end past it less a
+    feasibility round (round_s: predicted, then measured) and the simplex's sort, and says so (``budget.capped``).
     Returns (durations (m,), re-planned trajectory) verified against the limits, or None (also when the
-    deadline passes first).
+    time runs out first).
     """
     from scipy.optimize import minimize
 
     scale = h.sum()
+    search_until = budget.until - round_s - POLISH_SECONDS_PER_SIMPLEX_ENTRY * (h.size + 1) * h.size
+    evaluation_s = [0.0]
 
     def total(log_h):
-        if time.perf_counter() > deadline:
+        if time.perf_counter() + evaluation_s[0] > search_until:
+            budget.capped = True
             raise _OutOfTime
+        began = time.perf_counter()
         durations = scale * np.exp(log_h)
         factor = factors(replan(problem, start, durations))
+        evaluation_s[0] = max(evaluation_s[0], time.perf_counter() - began)
         return float(factor.max() * durations.sum())
 
     x0 = np.log(h / scale)
-    best = [x0, total(x0)]
+    try:
+        best = [x0, total(x0)]
+    except _OutOfTime:
+        return None
 
     def remember(x):
         value = total(x)
@@ -438,8 +537,9 @@ def _polish(problem, start, factors, feasible, h, deadline, max_evaluations):
         pass
     durations = scale * np.exp(best[0])
     for _ in range(FEASIBILITY_ROUNDS):  # re-planned, not scaled: repeat until the exact check passes
-        if time.perf_counter() > deadline:
+        if not budget.fits(round_s):
             return None
+        began = time.perf_counter()
         current = replan(problem, start, durations)
         worst = float(factors(current).max())
         durations = durations * worst
@@ -447,4 +547,5 @@ def _polish(problem, start, factors, feasible, h, deadline, max_evaluations):
         if feasible(candidate):
             return durations, candidate
         durations = durations * (1 + 1e-9)
+        round_s = max(round_s, time.perf_counter() - began)
     return None

@@ -72,7 +72,10 @@ _MinTimeFields = create_model(
 @model_validator(mode="after")
 def _limits_for_every_joint(self):
     """After the family's validator (which merges a robot's limits in): at least one limit applies, and each
-    applies to every joint (a robot joint without one gives inf, which no method can use)."""
+    applies to every joint (a robot joint without one gives inf, which no method can use). A pending URDF robot
+    (``Problem.robot_pending``) is checked where the body is validated again, in a solver worker."""
+    if self.robot_pending:
+        return self
     if not self.limit_arrays:
         raise PydanticCustomError("limits", "the robot gives no velocity, acceleration or jerk limit; give limits with at least one of them")
     for quantity, values in self.limit_arrays.items():

@@ -85,6 +85,8 @@ def synchronize(kind: ProfileKind, positions, start_velocity, end_velocity, limi
     "binding_phases"}. Raises InvalidProblem / InfeasibleProblem
     naming the joint and the rule."""
     positions = np.asarray(positions, dtype=float)
+    if duration is None and (positions == positions[0]).all() and not np.any(start_velocity) and not np.any(end_velocity):
+        return standstill(positions[0], start_time, width, synchronization, positions.shape[0])
     if synchronization == "time" and duration is None and positions.shape[0] == 2 and kind.name in FAST:
         fast = _fast_rest_to_rest(kind, positions, start_velocity, end_velocity, limits, start_time, width)
         if fast is not None:
@@ -115,6 +117,24 @@ def synchronize(kind: ProfileKind, positions, start_velocity, end_velocity, limi
         "minimum_durations": minimum,
         "arrival_times": arrivals,
         "binding_phases": binding_phases(joints, dict(zip(kind.quantities, (np.asarray(x, dtype=float) for x in limits)))),
+    }
+    return trajectory, info
+
+
+def standstill(position: np.ndarray, start_time: float, width: int, synchronization: str, count: int = 2):
+    """The minimum-time motion that does not move (every position the same, at rest): 0 s, as Ruckig answers. One
+    constant segment of zero length at start_time (breaks [t0, t0]; planner.trajectory reads a zero-length segment
+    as a constant), so every derivative, peak and sample is 0 and its one sample instant is t0. (trajectory, info) as
+    synchronize's; count: the positions given (the arrival times repeat t0)."""
+    dof = position.shape[0]
+    coefficients = np.zeros((1, dof, width))
+    coefficients[0, :, 0] = position
+    trajectory = PiecewisePolynomial(np.array([start_time, start_time]), coefficients)
+    info = {
+        "synchronization": synchronization,
+        "minimum_durations": [[0.0] * dof] * (count - 1),
+        "arrival_times": [start_time] * count,
+        "binding_phases": [],
     }
     return trajectory, info
 

@@ -11,7 +11,16 @@ Kinematics (forward, Jacobian, its time derivative, URDF parsing) come from Pino
 damped least-squares iteration on its Jacobian. Units: metres, radians, seconds.
 """
 
-from .catalogue import CATALOGUE, catalogue_description, catalogue_robot, catalogue_summaries, robot_from_spec
+from ..schema import urdf_builds_deferred, urdf_deferred
+from .catalogue import (
+    CATALOGUE,
+    URDFBuildRefused,
+    catalogue_description,
+    catalogue_robot,
+    catalogue_summaries,
+    robot_cache_info,
+    robot_from_spec,
+)
 from .ik import DEFAULT_TOLERANCE, BranchSwitch, IKPath, IKResult, inverse_kinematics, inverse_kinematics_along
 from .model import PLANAR_TASKS, TASK_VALUE_SIZE, TASKS, Robot
 from .schema import RobotSpec, parse_robot_spec, pose_matrix
@@ -21,6 +30,10 @@ __all__ = [
     "CATALOGUE",
     "catalogue_robot",
     "robot_from_spec",
+    "robot_cache_info",
+    "urdf_builds_deferred",
+    "urdf_deferred",
+    "URDFBuildRefused",
     "catalogue_summaries",
     "catalogue_description",
     "RobotSpec",

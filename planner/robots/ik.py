@@ -19,6 +19,11 @@ Newton-type iteration does in one or two steps of a 6x6 solve, without a QP solv
 
 Closed forms (``planner.robots.closed_form``, the catalogue's planar robots) give every branch; the one nearest
 the initial (or previous) configuration seeds the numeric iteration, which then only polishes.
+
+Along a path (``inverse_kinematics_along``) a redundant robot's self-motion is chosen, not inherited from the
+predictor: the row-space part of the extrapolated step, plus Siciliano's gradient projection of his joint-range
+criterion (``_LimitAvoidance``), which keeps the joints away from their position limits where the null space allows.
+Every step is checked against the step the task motion explains (``branch_switches``): a jump is always reported.
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from scipy.linalg import lapack
 
 from ..caps import CAPS
 from ..errors import InvalidProblem, Unreachable
-from .model import LWA, TASK_VALUE_SIZE, TASKS, Robot
+from .model import TASK_VALUE_SIZE, TASKS, Robot, frame_jacobian
 
 DEFAULT_TOLERANCE = 1e-10
 """Target |e| (2-norm of the task error, m and rad) of a converged solution."""
@@ -42,6 +47,18 @@ LAMBDA_FLOOR = 1e-12
 """Smallest damping (m^2): keeps the step's system solvable at a singularity."""
 MU_INITIAL, MU_MIN, MU_MAX = 1.0, 1e-6, 1e12
 _DPOSV = lapack.get_lapack_funcs("posv", dtype=np.float64)
+JOINT_LIMIT_GAIN = 100.0
+"""k0 of the null-space joint-limit avoidance (``_LimitAvoidance``), in rad (m for a prismatic joint): the self-motion
+per unit of task-induced joint motion is k0 N grad w. For a 7-joint arm with one joint at a limit and a 3.5 rad range
+|grad w| = 0.02 / rad, so the push is ~2 rad per rad (capped at SELF_MOTION_SHARE); halfway there, half of it."""
+SELF_MOTION_SHARE = 1.0
+"""Largest self-motion step per sample, as a share of the task-induced joint step (2-norms)."""
+JUMP_FACTOR = 2.0
+"""A step between samples longer than this times the step the task motion explains is a jump (``branch_switches``)."""
+JUMP_TOLERANCE = 1e-6
+"""Absolute allowance (rad or m, 2-norm) of the jump test: the solver's noise on a held pose."""
+BOUND_SLACK = 1e-3
+"""A joint this close to a position bound (rad or m) slides on it, for the jump test's first-order step."""
 MAX_IK_SAMPLES = int(getattr(CAPS, "max_task_samples", CAPS.max_samples))
 """Largest number of targets of one ``inverse_kinematics_along``: the task plan's sample cap (``PLANNER_MAX_TASK_SAMPLES``)."""
 
@@ -59,7 +76,9 @@ class IKResult:
 
 @dataclass
 class BranchSwitch:
-    """Consecutive samples whose configurations differ by more than the threshold (a jump in joint ``joint``)."""
+    """A jump between consecutive samples index - 1 and index (``branch_switches``): jump, the largest joint step
+    (joint ``joint``, rad or m); step, the 2-norm of q_index - q_(index - 1); explained, the longest step the task
+    motion explains there (2-norm; None when not measured); reason, which test it failed."""
 
     index: int
     time: float | None
@@ -67,6 +86,9 @@ class BranchSwitch:
     joint: int
     before: np.ndarray
     after: np.ndarray
+    step: float | None = None
+    explained: float | None = None
+    reason: str = "above the branch jump threshold"
 
     def as_dict(self) -> dict:
         return {
@@ -74,6 +96,9 @@ class BranchSwitch:
             "time": self.time,
             "jump": self.jump,
             "joint": self.joint,
+            "step": self.step,
+            "explained": self.explained,
+            "reason": self.reason,
             "before": self.before.tolist(),
             "after": self.after.tolist(),
         }
@@ -154,6 +179,30 @@ def _error(p: np.ndarray, rotation: np.ndarray, goal, task: str) -> np.ndarray:
     return np.array([goal[0] - p[0], goal[1] - p[1], delta])
 
 
+UNITS_HINT_RATIO = 10.0
+"""A target farther from the closest tip position than this many times the tip's distance from the base (there) is
+most likely in the wrong unit: the unreachable message says lengths are in metres."""
+
+
+def _gap(task: str, error: np.ndarray, tip: np.ndarray) -> str:
+    """How far the closest configuration found leaves the target: position gap [m], orientation gap [rad] (task rows),
+    and a units hint when the gap dwarfs the arm's own size."""
+    rows = TASKS[task]
+    position = float(np.linalg.norm([e for e, r in zip(error, rows) if r < 3]))
+    angle = float(np.linalg.norm([e for e, r in zip(error, rows) if r >= 3]))
+    parts = [f"the closest the tip gets is {position:.3g} m from the target's position"]
+    if any(r >= 3 for r in rows):
+        parts.append(f"{angle:.3g} rad from its orientation")
+    text = " and ".join(parts)
+    reach = float(np.linalg.norm(tip[:2] if task in ("planar", "planar_position") else tip))
+    if position > UNITS_HINT_RATIO * max(reach, 1e-9):
+        text += (
+            f": the target is {position:.3g} m away from anything the tip reaches (it gets {reach:.3g} m from the base), "
+            "and lengths are in metres: a path in millimetres is 1000 times too far"
+        )
+    return text
+
+
 def _shown_target(goal, task: str) -> list[float]:
     if task == "pose":
         p, rotation = goal
@@ -184,7 +233,7 @@ class _Solver:
 
     def kinematics(self, q: np.ndarray):
         """(J task rows (k, dof), p (3,), R (3, 3)) at q: one Pinocchio pass."""
-        jacobian = pin.computeFrameJacobian(self.model, self.data, q, self.tip, LWA)
+        jacobian = frame_jacobian(self.model, self.data, q, self.tip)
         placement = pin.updateFramePlacement(self.model, self.data, self.tip)
         if self.k < 6:
             jacobian = jacobian[self.rows]
@@ -199,6 +248,20 @@ class _Solver:
         system = jacobian.T.dot(jacobian)
         system += damping * self.identity
         return _spd_solve(system, jacobian.T.dot(error))
+
+    def pseudo_inverse(self, jacobian: np.ndarray, vector: np.ndarray) -> np.ndarray:
+        """J^+ vector (dof,) for a task vector (k,): the least-squares, minimum-norm solution (damped by LAMBDA_FLOOR)."""
+        return self.step(jacobian, vector, LAMBDA_FLOOR)
+
+    def bounded_pseudo_inverse(self, q: np.ndarray, jacobian: np.ndarray, vector: np.ndarray, outward_only: bool = True) -> np.ndarray:
+        """J^+ vector at q with the joints at a position bound that it pushes outward (or, outward_only False, every
+        joint at a bound) frozen, as in ``bounded_step``'s active set: the first-order step of a path sliding on a limit."""
+        dq = self.pseudo_inverse(jacobian, vector)
+        if self.lower is None:
+            return dq
+        low, high = q <= self.lower + BOUND_SLACK, q >= self.upper - BOUND_SLACK
+        blocked = (low | high) if not outward_only else ((low & (dq < 0)) | (high & (dq > 0)))
+        return self.pseudo_inverse(jacobian * ~blocked, vector) if blocked.any() else dq
 
     def bounded_step(self, q: np.ndarray, jacobian: np.ndarray, error: np.ndarray, damping: float) -> np.ndarray:
         dq = self.step(jacobian, error, damping)
@@ -248,6 +311,93 @@ def _spd_solve(system: np.ndarray, right: np.ndarray) -> np.ndarray:
     if info != 0:
         return np.linalg.lstsq(system, right, rcond=None)[0]
     return solution
+
+
+# ---------- joint-limit avoidance in the null space, and jumps ----------
+
+
+class _LimitAvoidance:
+    """The self-motion of a redundant robot along a path, away from its position limits: Siciliano's gradient projection
+    (Robotics, 2009, eq. 3.54) with his joint-range criterion
+
+        w(q) = -1/(2n) sum_i ((q_i - qbar_i) / (q_max_i - q_min_i))^2      (qbar the middle of the range)
+
+    over the n joints with both bounds finite. Per sample the seed of the corrector is q_(i-1) + dq_task + dq_0 with
+    dq_task the predictor's step in the row space of J (its null-space part dropped) and
+
+        dq_0 = k0 |dq_task| (I - J^+ J) grad w(q_(i-1)),    |dq_0| <= SELF_MOTION_SHARE |dq_task|
+
+    (2-norms): the self-motion per unit of task-induced joint motion, so the joint path is geometric (the same for any
+    timing law, and a held pose moves no joint), converging as the samples get finer; the corrector (which moves in the
+    row space of J) keeps it on the task. A seed that does not converge falls back to the plain predictor."""
+
+    def __init__(self, solver: _Solver, gain: float):
+        self.solver = solver
+        self.gain = float(gain)
+        lower, upper = (solver.lower, solver.upper) if solver.lower is not None else (np.full(solver.dof, -np.inf), np.full(solver.dof, np.inf))
+        self.bounded = np.isfinite(lower) & np.isfinite(upper) & (upper > lower)
+        low, high = np.where(self.bounded, lower, 0.0), np.where(self.bounded, upper, 1.0)
+        self.middle, self.range = (low + high) / 2, high - low
+        count = int(self.bounded.sum())
+        self.active = solver.wide and solver.dof > solver.k  # redundant: the predictor's self-motion is replaced
+        self.pushes = self.active and count > 0 and self.gain > 0
+        self.count = max(count, 1)
+        self.largest_share = SELF_MOTION_SHARE if self.pushes else 0.0
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """grad w (dof,) [1/rad or 1/m]: zero for a joint without both bounds."""
+        return np.where(self.bounded, -(q - self.middle) / (self.count * self.range**2), 0.0)
+
+    def seed(self, previous: np.ndarray, jacobian: np.ndarray, predicted: np.ndarray, task_step: np.ndarray) -> np.ndarray:
+        """The corrector's start for the next sample. jacobian: at previous; task_step: J^+ (r_i - r(previous))."""
+        solver = self.solver
+        step = predicted - previous
+        along = solver.pseudo_inverse(jacobian, jacobian.dot(step)) if step.any() else task_step
+        if _norm(along - task_step) > _norm(task_step):  # the extrapolation disagrees with the targets (uneven spacing)
+            along = task_step
+        if not self.pushes:
+            return previous + along
+        length = _norm(task_step)
+        gradient = self.gradient(previous)
+        drift = gradient - solver.pseudo_inverse(jacobian, jacobian.dot(gradient))  # (I - J^+ J) grad w
+        drift *= self.gain * length
+        size = _norm(drift)
+        if size > SELF_MOTION_SHARE * length:
+            drift *= SELF_MOTION_SHARE * length / size
+        return previous + along + drift
+
+
+def _norm(vector: np.ndarray) -> float:
+    return math.sqrt(float(vector.dot(vector)))
+
+
+def branch_switches(q: np.ndarray, explained: np.ndarray, threshold: float, times: np.ndarray | None = None) -> list[BranchSwitch]:
+    """The jumps of a sampled joint path q (N, dof): the steps q_i - q_(i-1) whose largest joint component exceeds
+    ``threshold`` (rad or m), or whose 2-norm exceeds JUMP_FACTOR explained[i] + JUMP_TOLERANCE, explained (N,) the
+    step the task motion explains (the larger of the first-order steps J^+ dr at both ends, and the self-motion's
+    share). A smooth path's step differs from that by O(h^2); a jump does not shrink as the samples get finer."""
+    differences = np.diff(q, axis=0)
+    largest = np.abs(differences).max(axis=1, initial=0.0)
+    lengths = np.linalg.norm(differences, axis=1)
+    allowed = JUMP_FACTOR * explained[1:] + JUMP_TOLERANCE
+    switches = []
+    for i in np.flatnonzero((largest > threshold) | (lengths > allowed)) + 1:
+        joint = int(np.argmax(np.abs(differences[i - 1])))
+        reason = f"above branch_jump {threshold:g}" if largest[i - 1] > threshold else "not explained by the task motion"
+        switches.append(
+            BranchSwitch(
+                int(i),
+                None if times is None else float(times[i]),
+                float(abs(differences[i - 1, joint])),
+                joint,
+                q[i - 1].copy(),
+                q[i].copy(),
+                step=float(lengths[i - 1]),
+                explained=float(allowed[i - 1]),
+                reason=reason,
+            )
+        )
+    return switches
 
 
 # ---------- closed-form seeds ----------
@@ -340,13 +490,18 @@ def inverse_kinematics_along(
     max_iterations: int = DEFAULT_MAX_ITERATIONS,
     respect_limits: bool = True,
     closed_form: bool = True,
+    joint_limit_gain: float | None = None,
 ) -> IKPath:
     """Configurations for a sequence of targets, each warm-started from the previous solution.
 
     targets: (N, k) task values (pose: (N, 7) x, y, z, qx, qy, qz, qw, or (N, 4, 4)), or a list of targets;
     initial_configuration picks the branch of the first sample; times: (N,) instants, only to name them in reports.
-    A jump |q_i - q_(i-1)|_inf > branch_jump_threshold (rad or m) is reported as a branch switch (never hidden).
-    A sample that neither its warm start, the initial configuration nor a closed-form branch reaches raises
+    Each sample starts from the cubic extrapolation of the last solutions; for a redundant robot only its step in the
+    row space of J is kept, plus the self-motion away from the position limits (``_LimitAvoidance``, gain
+    ``joint_limit_gain``, default JOINT_LIMIT_GAIN; 0: none, the pseudo-inverse path).
+    A jump is reported in ``branch_switches`` (never hidden, ``branch_switches()``): a step whose largest joint
+    component exceeds branch_jump_threshold (rad or m), or one longer than JUMP_FACTOR times the step the task motion
+    explains. A sample that neither its warm start, the initial configuration nor a closed-form branch reaches raises
     ``Unreachable`` naming its index, time, target and residual."""
     robot._task(task)
     start = robot.configuration(initial_configuration, "initial_configuration")
@@ -366,15 +521,30 @@ def inverse_kinematics_along(
     residuals = np.empty(count)
     iterations = np.zeros(count, dtype=int)
     error_vectors = np.empty((count, len(TASKS[task])))
+    gain = JOINT_LIMIT_GAIN if joint_limit_gain is None else joint_limit_gain
+    avoidance = _LimitAvoidance(solver, gain) if not use_closed_form else None
+    explained = np.zeros(count)  # the step from sample i - 1 to i that the task motion explains (2-norm, rad or m)
     previous, state = start, None
     for i, goal in enumerate(goals):
         seeds = _closed_form_seeds(robot, goal, task, previous, respect_limits)[:1] if use_closed_form else []
+        predicted = _extrapolated(q_all, i) if i >= 2 else previous
+        task_step = None
+        if i >= 1:  # the joint step the task motion asks for, to first order: J+ (r_i - r(q_(i-1))) at q_(i-1)
+            task_step = solver.bounded_pseudo_inverse(previous, state[0], _error(state[1], state[2], goal, task))
+        steps = 0
         if seeds:
             q, error, norm, steps, state = solver.solve(seeds[0], goal)
-        elif i >= 2:  # predictor: the polynomial through the last (up to 4) solutions, extrapolated one sample
-            q, error, norm, steps, state = solver.solve(_extrapolated(q_all, i), goal)
         else:
-            q, error, norm, steps, state = solver.solve(previous, goal, state)
+            norm = math.inf
+            if avoidance is not None and avoidance.active and task_step is not None:
+                # the predictor's step along the task, plus the self-motion away from the limits (Siciliano's
+                # gradient projection), then the corrector; the plain predictor if that does not converge
+                q, error, norm, steps, state = solver.solve(avoidance.seed(previous, state[0], predicted, task_step), goal)
+            if norm > tolerance:
+                q2, error2, norm2, steps2, state2 = solver.solve(predicted, goal, None if i >= 2 else state)
+                steps += steps2
+                if norm2 < norm:
+                    q, error, norm, state = q2, error2, norm2, state2
         if norm > tolerance:  # the warm start failed: the first configuration's branch, then a closed form
             for fallback in [start] + ([] if seeds or not use_closed_form else _closed_form_seeds(robot, goal, task, start, respect_limits)[:1]):
                 q2, error2, norm2, steps2, state2 = solver.solve(fallback, goal)
@@ -388,11 +558,15 @@ def inverse_kinematics_along(
             when = "" if instants is None else f" (t = {instants[i]:.9g} s)"
             shown = _shown_target(goal, task)
             raise Unreachable(
-                f"target {i}{when} of the {task} path is unreachable: residual {norm:.3g} after {steps} iterations "
-                f"(tolerance {tolerance:g}){' within the joint position limits' if respect_limits else ''}; target {[round(v, 9) for v in shown]}",
+                f"target {i}{when} of the {task} path is unreachable: {_gap(task, error, state[1])} (residual {norm:.3g} after {steps} "
+                f"iterations, tolerance {tolerance:g}{', within the joint position limits' if respect_limits else ''}); "
+                f"target {[round(v, 9) for v in shown]}",
                 loc=("targets", i),
                 details={"index": i, "time": None if instants is None else float(instants[i]), "target": shown, "residual": float(norm)},
             )
+        if task_step is not None:  # and at q_i, back to the previous target: the larger of the two first-order steps
+            back = solver.bounded_pseudo_inverse(q, state[0], _error(state[1], state[2], goals[i - 1], task), outward_only=False)
+            explained[i] = max(_norm(task_step), _norm(back)) * (1.0 + (avoidance.largest_share if avoidance is not None else 0.0))
         q_all[i] = q
         residuals[i] = norm
         error_vectors[i] = error
@@ -402,15 +576,7 @@ def inverse_kinematics_along(
     errors[:, 0] = np.linalg.norm(error_vectors[:, [i for i, r in enumerate(rows) if r < 3]], axis=1)
     if any(r >= 3 for r in rows):
         errors[:, 1] = np.linalg.norm(error_vectors[:, [i for i, r in enumerate(rows) if r >= 3]], axis=1)
-    switches = []
-    jumps = np.abs(np.diff(q_all, axis=0))
-    for i in np.flatnonzero(jumps.max(axis=1, initial=0.0) > branch_jump_threshold) + 1:
-        joint = int(np.argmax(jumps[i - 1]))
-        switches.append(
-            BranchSwitch(
-                int(i), None if instants is None else float(instants[i]), float(jumps[i - 1, joint]), joint, q_all[i - 1].copy(), q_all[i].copy()
-            )
-        )
+    switches = branch_switches(q_all, explained, branch_jump_threshold, instants)
     return IKPath(
         q=q_all, residuals=residuals, iterations=iterations, task_errors=errors, threshold=float(branch_jump_threshold), branch_switches=switches
     )

@@ -21,13 +21,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from typing import Any
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import InvalidProblem
 from . import schema
+from .urdf import NO_LIMIT, WORLD_FRAME, inspect_urdf
 
 TASKS: dict[str, tuple[int, ...]] = {"planar": (0, 1, 5), "planar_position": (0, 1), "position": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
 """Task name -> the rows of the world-aligned Jacobian (vx, vy, vz, wx, wy, wz) it keeps."""
@@ -39,7 +39,6 @@ PLANAR_TOLERANCE = 1e-9
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 REVOLUTE_JOINTS = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 PRISMATIC_JOINTS = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
-_HUGE = 1e300  # Pinocchio's "no limit" default is the largest double
 
 
 def _rx(angle: float) -> pin.SE3:
@@ -60,7 +59,29 @@ def wrap_angle(angle: float) -> float:
 
 
 def _limit(value: float) -> float:
-    return math.inf if abs(value) >= _HUGE else float(value)
+    """A Pinocchio bound: +-inf (its sign kept) from NO_LIMIT on (Pinocchio's own "no limit" is the largest double)."""
+    return math.copysign(math.inf, value) if abs(value) >= NO_LIMIT else float(value)
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """The id of the frame ``name``: a link's body frame where a joint of the same name shares its pose (URDF), else the
+    only frame of that name (Pinocchio's own lookup refuses a name two frames carry)."""
+    if model.existFrame(name, pin.FrameType.BODY):
+        return model.getFrameId(name, pin.FrameType.BODY)
+    return model.getFrameId(name)
+
+
+def frame_jacobian(model: pin.Model, data: pin.Data, q: np.ndarray, frame: int) -> np.ndarray:
+    """(6, nv) world-aligned Jacobian of a frame at q (rows vx, vy, vz, wx, wy, wz), also for one joint (eigenpy hands a
+    6 x 1 matrix back as a (6,) vector)."""
+    return np.asarray(pin.computeFrameJacobian(model, data, q, frame, LWA)).reshape(6, model.nv)
+
+
+def frame_jacobian_derivative(model: pin.Model, data: pin.Data, q: np.ndarray, dq: np.ndarray, frame: int) -> np.ndarray:
+    """(6, nv) time derivative of ``frame_jacobian`` along dq."""
+    pin.computeJointJacobiansTimeVariation(model, data, q, dq)
+    pin.updateFramePlacement(model, data, frame)
+    return np.asarray(pin.getFrameJacobianTimeVariation(model, data, frame, LWA)).reshape(6, model.nv)
 
 
 class Robot:
@@ -89,7 +110,7 @@ class Robot:
         self.data = model.createData()
         self.name = name
         self.tip_frame = tip_frame
-        self.tip_id = model.getFrameId(tip_frame)
+        self.tip_id = frame_id(model, tip_frame)
         self.dof = model.nv
         self.joint_names = [str(n) for n in model.names[1:]]
         self.joint_types = [_joint_type(model.joints[j].shortname()) for j in range(1, model.njoints)]
@@ -135,6 +156,17 @@ class Robot:
         dh_frames = [f"dh_frame_{i}" for i in range(len(rows) + 1)]
         if len(set(names)) != len(names):
             raise InvalidProblem("robot.dh.joints: joint names must be unique", loc=("robot", "dh", "joints"))
+        if WORLD_FRAME in names:
+            raise InvalidProblem(
+                f"robot.dh.joints: joint name {WORLD_FRAME!r} is the world frame's name in the kinematics library: give the joint another name",
+                loc=("robot", "dh", "joints"),
+            )
+        if tip_name == WORLD_FRAME:
+            raise InvalidProblem(
+                f"robot.tip {WORLD_FRAME!r} is the world frame's name, which no joint moves: name the tip frame otherwise (default 'tool'); "
+                "tool places it on the last DH frame",
+                loc=("robot", "tip"),
+            )
         if tip_name in names or tip_name in dh_frames or set(names) & set(dh_frames):
             raise InvalidProblem(
                 f"robot.tip {tip_name!r} or a joint name is taken: joint names, the tip and the DH frames ({dh_frames[0]} ...) must differ",
@@ -192,46 +224,30 @@ class Robot:
     def from_urdf(cls, urdf: str, tip: str, name: str | None = None) -> Robot:
         """A robot from a URDF document (XML text) and its tip frame (a link or joint name).
 
+        The text is checked first (``planner.robots.urdf.inspect_urdf``: caps, tree, tip, axes, numbers; mimic joints on
+        the way to the tip are refused) and Pinocchio reads only the document rebuilt from the checked values.
         Joints that do not move the tip (a gripper's fingers, another branch) are locked at their neutral value.
-        Position and velocity limits come from the URDF's <limit> tags (URDF has no acceleration or jerk limits)."""
+        Position and velocity limits come from the URDF's <limit> tags, bounds of magnitude >= 1e300 meaning none
+        (URDF has no acceleration or jerk limits)."""
         spec = schema.parse_robot_spec({"urdf": urdf, "tip": tip, **({"name": name} if name else {})})
         return cls._build_urdf(spec)
 
     @classmethod
     def _build_urdf(cls, spec: schema.URDFRobotSpec) -> Robot:
-        _check_urdf_xml(spec.urdf)
+        inspection = inspect_urdf(spec.urdf, spec.tip)  # refuses before Pinocchio: it reads only the document rebuilt from the checks
         try:
-            full = pin.buildModelFromXML(spec.urdf)
+            full = pin.buildModelFromXML(inspection.pinocchio_urdf())
         except (ValueError, RuntimeError) as error:
             reason = " ".join(str(error).split())
             raise InvalidProblem(f"robot.urdf: not a URDF Pinocchio can read: {schema.bounded_text(reason, 300)}", loc=("robot", "urdf")) from None
-        if not full.existFrame(spec.tip) or spec.tip == "universe":
-            frames = [f.name for f in full.frames if f.name != "universe"]
-            shown = ", ".join(frames[:40]) + (f", ... ({len(frames)} frames)" if len(frames) > 40 else "")
-            raise InvalidProblem(f"robot.tip {schema.shown_value(spec.tip)} is not a frame of the URDF; its frames are {shown}", loc=("robot", "tip"))
-        frame = full.frames[full.getFrameId(spec.tip)]
-        chain = {int(j) for j in full.supports[frame.parentJoint]} - {0}
-        if not chain:
-            raise InvalidProblem(f"robot.tip {spec.tip!r} is not moved by any joint of the URDF: give a frame after a joint", loc=("robot", "tip"))
-        for j in sorted(chain):
-            kind = full.joints[j].shortname()
-            if kind not in REVOLUTE_JOINTS | PRISMATIC_JOINTS:
-                what = (
-                    "continuous (an unbounded revolute joint)" if kind.startswith("JointModelRUB") else f"a {kind.removeprefix('JointModel')} joint"
-                )
-                raise InvalidProblem(
-                    f"robot.urdf: joint {full.names[j]!r} on the way to the tip is {what}; only 1-dof revolute joints with <limit> "
-                    'and prismatic joints are supported: give it type="revolute" with its <limit lower upper velocity effort>',
-                    loc=("robot", "urdf"),
-                )
-        if len(chain) > schema.MAX_ROBOT_JOINTS:
-            raise InvalidProblem(f"robot.urdf: {len(chain)} joints move the tip, above the cap {schema.MAX_ROBOT_JOINTS}", loc=("robot", "urdf"))
-        locked = [j for j in range(1, full.njoints) if j not in chain]
+        chain = {joint.name: joint for joint in inspection.chain}
+        locked = [j for j in range(1, full.njoints) if full.names[j] not in chain]
         model = pin.buildReducedModel(full, locked, pin.neutral(full)) if locked else full
-        model.name = spec.name or full.name or "urdf"
-        velocity = [_limit(v) for v in model.velocityLimit]
-        velocity = [v if 0 < v < math.inf else None for v in velocity]
-        return cls(model, spec.tip, name=model.name, velocity_limits=_limit_vector(velocity))
+        model.name = spec.name or inspection.robot_name
+        joints = [chain[str(name)] for name in model.names[1:]]
+        position = np.array([[joint.lower, joint.upper] for joint in joints], dtype=float).reshape(len(joints), 2)
+        velocity = [joint.velocity if joint.velocity is not None and 0 < joint.velocity < math.inf else None for joint in joints]
+        return cls(model, spec.tip, name=model.name, position_limits=position, velocity_limits=_limit_vector(velocity))
 
     # ---------- checks ----------
 
@@ -266,7 +282,7 @@ class Robot:
         rng = np.random.default_rng(0)
         for _ in range(3):
             q = self._random_configuration(rng)
-            J = pin.computeFrameJacobian(self.model, self.data, q, self.tip_id, LWA)
+            J = frame_jacobian(self.model, self.data, q, self.tip_id)
             rotation = pin.updateFramePlacement(self.model, self.data, self.tip_id).rotation
             if np.abs(J[2:5]).max() > PLANAR_TOLERANCE or abs(rotation[2, 2] - 1.0) > PLANAR_TOLERANCE:
                 return False
@@ -294,15 +310,13 @@ class Robot:
     def jacobian(self, q: Any) -> np.ndarray:
         """(6, dof) tip Jacobian, world-aligned at the tip: rows vx, vy, vz [m/s], wx, wy, wz [rad/s] per unit joint rate."""
         q = self.configuration(q)
-        return np.array(pin.computeFrameJacobian(self.model, self.data, q, self.tip_id, LWA))
+        return frame_jacobian(self.model, self.data, q, self.tip_id)
 
     def jacobian_derivative(self, q: Any, dq: Any) -> np.ndarray:
         """(6, dof) time derivative of ``jacobian`` along the joint velocity dq (Pinocchio's frame Jacobian time variation)."""
         q = self.configuration(q)
         dq = self.configuration(dq, "dq")
-        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
-        pin.updateFramePlacement(self.model, self.data, self.tip_id)
-        return np.array(pin.getFrameJacobianTimeVariation(self.model, self.data, self.tip_id, LWA))
+        return frame_jacobian_derivative(self.model, self.data, q, dq, self.tip_id)
 
     def task_value(self, q: Any, task: str = "pose", previous: Any = None) -> np.ndarray:
         """The task coordinates of the tip at q.
@@ -441,24 +455,6 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, joints={''.join('R' if t == 'revolute' else 'P' for t in self.joint_types)}, tip={self.tip_frame!r})"
-
-
-def _check_urdf_xml(text: str) -> None:
-    """InvalidProblem (with the parser's line and column) if ``text`` is not well-formed XML with a <robot> root (before Pinocchio,
-    whose parser only says that the stream holds no valid URDF)."""
-    try:
-        root = ElementTree.fromstring(text)
-    except ElementTree.ParseError as error:
-        raise InvalidProblem(
-            f"robot.urdf: not well-formed XML ({schema.bounded_text(str(error), 200)}): give a URDF document", loc=("robot", "urdf")
-        ) from None
-    if root.tag != "robot":
-        raise InvalidProblem(
-            f"robot.urdf: the root element is <{schema.bounded_text(root.tag, 40)}>; a URDF document is one <robot name=...> element",
-            loc=("robot", "urdf"),
-        )
-    if root.find("link") is None:
-        raise InvalidProblem("robot.urdf: the <robot> element has no <link>: a URDF needs links joined by joints", loc=("robot", "urdf"))
 
 
 def _joint_type(shortname: str) -> str:

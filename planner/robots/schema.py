@@ -15,14 +15,15 @@ alpha_{i-1} and a_{i-1}.
 
 A pose (``base``: the robot's base in the world frame; ``tool``: the tip frame on the last DH frame) is a 4x4
 homogeneous matrix (rows), or ``{"position": [x, y, z], "rpy": [roll, pitch, yaw]}`` (URDF's fixed-axis
-X-Y-Z angles, radians), or ``{"position", "quaternion": [x, y, z, w]}``, or ``{"position", "rotation": 3x3 rows}``.
+X-Y-Z angles, radians), or ``{"position", "quaternion": [x, y, z, w]}`` (normalized within
+``QUATERNION_TOLERANCE``, refused beyond), or ``{"position", "rotation" | "matrix": 3x3 rows}``, or ``{"position",
+"euler": [a1, a2, a3], "sequence": "ZYX", "degrees"?}``: the words of a task path's poses (``planner.robots.orientation``).
 
 Every rule broken is an ``InvalidProblem`` naming the field, the rule and the fix (``parse_robot_spec``).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -32,6 +33,7 @@ from ..caps import CAPS
 from ..errors import InvalidProblem
 from ..messages import bounded_text, shown_value
 from ..schema import Number, rule_error
+from .orientation import ORIENTATION_WORDS, QUATERNION_TOLERANCE, unit_quaternion
 
 MAX_URDF_CHARS = CAPS.max_urdf_chars
 """Largest URDF string accepted, in characters (``PLANNER_MAX_URDF_CHARS``)."""
@@ -48,25 +50,45 @@ Matrix4 = Annotated[list[Vector4], Field(min_length=4, max_length=4)]
 
 
 class PoseParts(BaseModel):
-    """A pose as position + one orientation form (rpy, quaternion or rotation); all default to identity."""
+    """A pose as position + one orientation form (the words of a task path's poses, ``planner.robots.orientation``:
+    rpy, quaternion, rotation or matrix, euler with sequence); all default to identity."""
 
     model_config = ConfigDict(extra="forbid")
     position: Vector3 = Field([0.0, 0.0, 0.0], description="[x, y, z] in metres.")
-    rpy: Vector3 | None = Field(None, description="[roll, pitch, yaw] in radians: URDF's fixed axes, R = Rz(yaw) Ry(pitch) Rx(roll).")
-    quaternion: Vector4 | None = Field(None, description="[x, y, z, w], unit norm (normalized here if within 1e-6).")
+    rpy: Vector3 | None = Field(None, description="[roll, pitch, yaw] in radians: URDF's fixed axes, R = Rz(yaw) Ry(pitch) Rx(roll) (euler 'xyz').")
+    quaternion: Vector4 | None = Field(
+        None, description=f"[x, y, z, w], scalar last; normalized if its norm is within {QUATERNION_TOLERANCE:g} of 1, refused beyond."
+    )
     rotation: Matrix3 | None = Field(None, description="A 3x3 rotation matrix (rows), orthonormal, determinant +1.")
+    matrix: Matrix3 | None = Field(None, description="The same as rotation (the word of a task path's poses).")
+    euler: Vector3 | None = Field(None, description="Euler angles [a1, a2, a3] about sequence (radians unless degrees).")
+    sequence: str | None = Field(
+        None, max_length=3, description="Euler axes: upper case intrinsic (moving axes, 'ZYX'), lower case extrinsic (fixed axes, 'xyz' = rpy)."
+    )
+    degrees: Annotated[bool, Strict()] | None = Field(None, description="Euler angles in degrees (default radians).")
 
     @model_validator(mode="after")
     def _one_orientation(self):
-        given = [name for name in ("rpy", "quaternion", "rotation") if getattr(self, name) is not None]
+        given = [name for name in ORIENTATION_WORDS if getattr(self, name) is not None]
         if len(given) > 1:
             raise rule_error("pose_orientation", f"give one orientation ({' or '.join(given)}), not {len(given)}")
+        if self.euler is None and (self.sequence is not None or self.degrees is not None):
+            raise rule_error("pose_orientation", "sequence and degrees go with euler angles only")
         if self.quaternion is not None:
-            norm = math.sqrt(sum(v * v for v in self.quaternion))
-            if abs(norm - 1.0) > 1e-6:
-                raise rule_error("pose_quaternion", f"quaternion [x, y, z, w] must have unit norm, got norm {norm:.9g}; normalize it")
-        if self.rotation is not None:
-            _check_rotation(np.array(self.rotation, dtype=float), "rotation")
+            try:
+                unit_quaternion(self.quaternion)
+            except ValueError as error:
+                raise rule_error("pose_quaternion", str(error)) from None
+        for name in ("rotation", "matrix"):
+            if getattr(self, name) is not None:
+                _check_rotation(np.array(getattr(self, name), dtype=float), name)
+        if self.euler is not None:
+            from ..task.orientation import euler_sequence_error  # the task path's Euler rules (imported late: planner.task needs planner.robots)
+
+            error = "euler angles need their axis sequence, e.g. 'ZYX' (intrinsic) or 'xyz' (extrinsic)" if self.sequence is None else None
+            error = error or euler_sequence_error(self.sequence)
+            if error:
+                raise rule_error("euler_sequence", error)
         return self
 
 
@@ -87,7 +109,7 @@ def _pose_form(value: Any) -> str:
 Pose = Annotated[
     Annotated[Matrix4, Tag("matrix")] | Annotated[PoseParts, Tag("parts")],
     Discriminator(_pose_form),
-    Field(description="A 4x4 homogeneous matrix (rows), or {position, rpy | quaternion | rotation}."),
+    Field(description="A 4x4 homogeneous matrix (rows), or {position, rpy | quaternion | rotation | matrix | euler with sequence}."),
 ]
 
 
@@ -104,10 +126,14 @@ def pose_matrix(pose: Any) -> np.ndarray:
     if pose.rpy is not None:
         matrix[:3, :3] = pin.rpy.rpyToMatrix(*pose.rpy)
     elif pose.quaternion is not None:
-        x, y, z, w = (v / np.linalg.norm(pose.quaternion) for v in pose.quaternion)
+        x, y, z, w = unit_quaternion(pose.quaternion)
         matrix[:3, :3] = pin.Quaternion(w, x, y, z).toRotationMatrix()
-    elif pose.rotation is not None:
-        matrix[:3, :3] = pose.rotation
+    elif pose.rotation is not None or pose.matrix is not None:
+        matrix[:3, :3] = pose.rotation if pose.rotation is not None else pose.matrix
+    elif pose.euler is not None:
+        from ..task.orientation import from_euler
+
+        matrix[:3, :3] = from_euler(pose.euler, pose.sequence, bool(pose.degrees))
     return matrix
 
 

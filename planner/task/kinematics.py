@@ -3,7 +3,8 @@
     velocity, acceleration, sigma = joint_derivatives(robot, task, q, task_velocity, task_acceleration)
     achieved = achieved_task(robot, task, space, q, velocity, reference)
 
-q' = J^+ r' and q'' = J^+ (r'' - J' q'), with J the task rows of Pinocchio's world-aligned frame Jacobian and J'
+q' = J^+ r' + N v0 and q'' = J^+ (r'' - J' q') + N a0 (N = I - J^+ J; v0, a0 the IK path's finite-difference rates, its
+self-motion, when given: ``joint_derivatives``), with J the task rows of Pinocchio's world-aligned frame Jacobian and J'
 its time variation along q' (``Robot.task_jacobian``, ``Robot.task_jacobian_derivative``); J^+ the Moore-Penrose
 pseudo-inverse (the minimum-norm joint velocity for a redundant robot). Shapes: q (K, dof); task vectors (K, m).
 """
@@ -13,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..robots import TASKS
+from ..robots.model import frame_jacobian, frame_jacobian_derivative
 from .paths import TaskSamples
 
 PSEUDO_INVERSE_RCOND = 1e-12
@@ -44,13 +46,10 @@ class _Kinematics:
         self.frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        return self.pin.computeFrameJacobian(self.model, self.data, q, self.tip, self.frame)[self.rows]
+        return frame_jacobian(self.model, self.data, q, self.tip)[self.rows]
 
     def jacobian_derivative(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        pin = self.pin
-        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, dq)
-        pin.updateFramePlacement(self.model, self.data, self.tip)
-        return pin.getFrameJacobianTimeVariation(self.model, self.data, self.tip, self.frame)[self.rows]
+        return frame_jacobian_derivative(self.model, self.data, q, dq, self.tip)[self.rows]
 
     def placement(self, q: np.ndarray):
         self.pin.framesForwardKinematics(self.model, self.data, q)

@@ -34,7 +34,7 @@ from ..plan import validate
 from ..robots import robot_from_spec
 from ..schema import StrictInt, rule_error
 from .kinematics import achieved_task, joint_derivatives, robot_task, targets_of
-from .plan import TaskPlan, build_path, follow_path
+from .plan import TaskPlan, build_path, follow_path, path_space
 from .schema import TaskPlanRequest
 
 METHOD_NAMES = ("uniform_scaling", "toppra", "ruckig", "optimized_durations")
@@ -126,13 +126,13 @@ def joint_path(request: TaskPlanRequest, robot, samples: int):
     q_s = J^+ r_s."""
     from ..plan import solve
 
-    path = build_path(request)
+    path = build_path(request, robot)
     s = np.linspace(0.0, 1.0, samples)
     geometry = path.evaluate(s)
     start = np.array(request.initial_configuration, dtype=float) if request.initial_configuration is not None else None
     if start is None:
         start = np.clip(np.zeros(robot.dof), robot.position_limits[:, 0], robot.position_limits[:, 1])
-    task = robot_task(robot, request.task_space)
+    task = robot_task(robot, path_space(request))
     ik = follow_path(robot, targets_of(geometry, task), task, start, s, request.ik)
     ends = np.array([0, -1])
     slopes, _, _ = joint_derivatives(robot, task, ik.q[ends], geometry.velocity[ends], geometry.acceleration[ends])
@@ -168,7 +168,7 @@ def _toppra(request: TaskMinTimeRequest, robot, plan: TaskPlan) -> dict:
         return {"status": "not_applicable", "message": "task_limits are not TOPP-RA joint constraints here: use uniform_scaling"}
     limits = {q: np.where(np.isfinite(v), v, CAPS.max_abs_value) for q, v in honoured.items()}
     trajectory, s, ik, path = joint_path(request, robot, request.path_samples)
-    fidelity = path_error(trajectory, robot, request.task_space, path, s)
+    fidelity = path_error(trajectory, robot, path_space(request), path, s)
     normalization = Normalization.of(trajectory, limits)
     retiming = retime(SimpleNamespace(toppra=SimpleNamespace(gridpoints=request.gridpoints)), trajectory, normalization)
     raw = retiming.motion

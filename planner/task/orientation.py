@@ -2,7 +2,8 @@
 
 Conventions, stated once:
 
-- **quaternion** ``[x, y, z, w]``: scalar last (ROS ``geometry_msgs/Quaternion``, scipy); normalized here.
+- **quaternion** ``[x, y, z, w]``: scalar last (ROS ``geometry_msgs/Quaternion``, scipy); normalized within
+  ``planner.robots.orientation.QUATERNION_TOLERANCE`` of unit norm, refused beyond.
 - **matrix**: 3x3, rows of the matrix; orthonormal with determinant +1 within ``MATRIX_TOLERANCE``, then
   projected on the nearest rotation.
 - **Euler angles** ``[a1, a2, a3]`` with ``sequence``, three axis letters: upper case (``"YXY"``) is
@@ -19,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+from ..robots.orientation import unit_quaternion
 
 MATRIX_TOLERANCE = 1e-6
 """max |R^T R - I| accepted for a given rotation matrix (printed matrices carry 4-6 digits)."""
@@ -39,12 +42,9 @@ def euler_sequence_error(sequence: str) -> str | None:
 
 
 def from_quaternion(quaternion) -> np.ndarray:
-    """(3, 3) rotation of a quaternion [x, y, z, w] (scalar last), normalized; ValueError for a zero one."""
-    q = np.asarray(quaternion, dtype=float)
-    norm = float(np.linalg.norm(q))
-    if not norm > 1e-9:
-        raise ValueError(f"quaternion {q.tolist()} has norm {norm:.3g}: a rotation needs a non-zero quaternion [x, y, z, w]")
-    return Rotation.from_quat(q / norm).as_matrix()
+    """(3, 3) rotation of a quaternion [x, y, z, w] (scalar last), normalized by the rule robot poses follow too
+    (``planner.robots.orientation.unit_quaternion``); ValueError beyond its tolerance."""
+    return Rotation.from_quat(unit_quaternion(quaternion)).as_matrix()
 
 
 def from_matrix(matrix) -> np.ndarray:

@@ -10,8 +10,9 @@
 Mappings:
 
 - ``pointwise`` (seed 002): inverse kinematics at every sample instant (``planner.robots.inverse_kinematics_along``,
-  warm-started, ``initial_configuration`` picking the branch, position limits honoured); q' = J^+ r' and
-  q'' = J^+ (r'' - J' q') (``planner.task.kinematics``). Peaks, the limit check and the uniform time scaling are
+  warm-started, ``initial_configuration`` picking the branch, position limits honoured, a redundant robot's
+  self-motion away from its limits); q' = J^+ r' + N v0 and q'' = J^+ (r'' - J' q') + N a0, v0 and a0 the IK
+  path's own finite-difference rates (``planner.task.kinematics``). Jumps of the IK path: ``ik.branch_switches``. Peaks, the limit check and the uniform time scaling are
   taken over the samples (``peaks_from: "samples"``): jerk by differentiating the sampled q'' (second order).
 - ``joint_spline`` (seed 004): inverse kinematics at the path's poses (or ``joint_spline.knots`` instants) only,
   then a joint-space family (``planner.solve``) through those configurations with the boundary joint velocities
@@ -35,11 +36,11 @@ from ..caps import CAPS
 from ..errors import InvalidProblem
 from ..limits import LIMIT_TOLERANCE, QUANTITIES, QUANTITY_ORDER, position_within
 from ..plan import validate
-from ..robots import Robot, inverse_kinematics_along, robot_from_spec
+from ..robots import TASKS, Robot, inverse_kinematics_along, robot_from_spec
 from ..sampling import sample_times
 from .forward import singularity_report
 from .kinematics import achieved_task, joint_derivatives, robot_task, targets_of
-from .paths import LinePath, TaskSamples, WaypointsPath
+from .paths import LinePath, PoseValue, TaskSamples, WaypointsPath
 from .schema import LinePathModel, TaskPlanRequest
 from .timing import timing_law
 
@@ -71,12 +72,57 @@ class JointSamples:
     jerk: np.ndarray
 
 
-def build_path(request: TaskPlanRequest):
-    """The request's path as a LinePath or a WaypointsPath."""
+def path_space(request: TaskPlanRequest) -> str:
+    """The space of the request's path: planar_position is the position space of a planar robot (its tip's (x, y),
+    z its plane's)."""
+    return "position" if request.task_space == "planar_position" else request.task_space
+
+
+def path_poses(request: TaskPlanRequest, robot: Robot | None = None) -> list[PoseValue]:
+    """The request's poses; planar_position: the plane's z filled in where only (x, y) was given (the robot must be planar)."""
     poses = request.poses
+    if request.task_space != "planar_position":
+        return poses
+    if robot is None or not robot.planar:
+        name = robot.name if robot is not None else "the robot"
+        raise InvalidProblem(
+            f"task_space 'planar_position' is the (x, y) of a robot that moves in its base xy plane; {name} does not: use 'position' (x, y, z)",
+            loc=("task_space",),
+        )
+    plane = float(robot.forward(np.clip(np.zeros(robot.dof), robot._lower, robot._upper))[2, 3])
+    return [PoseValue(np.where(np.isnan(pose.position), plane, pose.position)) for pose in poses]
+
+
+def build_path(request: TaskPlanRequest, robot: Robot | None = None):
+    """The request's path as a LinePath or a WaypointsPath (robot: for task_space planar_position, its plane)."""
+    poses = path_poses(request, robot)
+    space = path_space(request)
     if isinstance(request.path, LinePathModel):
-        return LinePath(request.task_space, poses[0], poses[1])
-    return WaypointsPath(request.task_space, np.array(request.path.times, dtype=float), poses)
+        return LinePath(space, poses[0], poses[1])
+    return WaypointsPath(space, np.array(request.path.times, dtype=float), poses)
+
+
+TASK_COORDINATES = {"planar": "(x, y, phi)", "planar_position": "(x, y)", "position": "(x, y, z)", "pose": "a 6-D pose (position and orientation)"}
+
+
+def check_task_rows(robot: Robot, task: str, space: str) -> None:
+    """A robot with fewer joints than the task has coordinates cannot follow a path of it (in general): a 422 saying so,
+    with the space it can follow."""
+    rows = len(TASKS[task])
+    if robot.dof >= rows:
+        return
+    joints = f"{robot.dof} joint{'s' if robot.dof != 1 else ''}"
+    if task == "planar":
+        hint = "; use task_space 'planar_position' (the tip's x, y)" if robot.dof >= 2 and robot.planar else ""
+    elif task == "pose":
+        hint = "; use task_space 'position' (x, y, z)" if robot.dof >= 3 else ""
+    else:
+        hint = ""
+    raise InvalidProblem(
+        f"task_space '{space}' asks the tip to follow {rows} coordinates, {TASK_COORDINATES[task]}, but {robot.name} has {joints}: "
+        f"{joints} cannot follow {TASK_COORDINATES[task]} in general{hint}",
+        loc=("task_space",),
+    )
 
 
 def joint_limits(robot: Robot, request: TaskPlanRequest) -> tuple[dict[str, np.ndarray], np.ndarray | None, dict[str, str]]:
@@ -121,10 +167,11 @@ START_RESTARTS = 32
 
 
 def follow_path(robot: Robot, targets: np.ndarray, task: str, start: np.ndarray, times: np.ndarray, options):
-    """IK along targets (planner.robots.inverse_kinematics_along), warm-started from ``start``, every jump above
-    ``options.branch_jump`` kept only if it is real: a closed form picks one of a continuum of solutions at a singular
-    target (the RP robot at its base: any q1), so the samples from a jump on are solved again from the sample before
-    it by the numerical iteration alone; the jump stays (and is reported) when that does not remove it."""
+    """IK along targets (planner.robots.inverse_kinematics_along), warm-started from ``start``, every jump (a step above
+    ``options.branch_jump``, or one the task motion does not explain) kept only if it is real: a closed form picks one
+    of a continuum of solutions at a singular target (the RP robot at its base: any q1), so the samples from the one
+    before a jump on are solved again by the numerical iteration alone; the jump stays (and is reported) when that
+    does not remove it."""
     from ..errors import Unreachable
     from ..robots import IKPath
 
@@ -148,26 +195,39 @@ def follow_path(robot: Robot, targets: np.ndarray, task: str, start: np.ndarray,
         if not pending:
             break
         i = pending[0].index
-        try:
-            rest = along(i, path.q[i - 1], False)
+        try:  # from sample i - 1 (its own solution: no step), so that the step to sample i is tested as any other
+            rest = along(i - 1, path.q[i - 1], False)
         except Unreachable:
             kept.append(pending[0])
             continue
-        if np.abs(rest.q[0] - path.q[i - 1]).max() > options.branch_jump:
+        if any(switch.index == 1 for switch in rest.branch_switches):
             kept.append(pending[0])
             continue
         for switch in rest.branch_switches:
-            switch.index += i
+            switch.index += i - 1
         earlier = [switch for switch in path.branch_switches if switch.index < i]
         path = IKPath(
-            q=np.concatenate([path.q[:i], rest.q]),
-            residuals=np.concatenate([path.residuals[:i], rest.residuals]),
-            iterations=np.concatenate([path.iterations[:i], rest.iterations]),
-            task_errors=np.concatenate([path.task_errors[:i], rest.task_errors]),
+            q=np.concatenate([path.q[: i - 1], rest.q]),
+            residuals=np.concatenate([path.residuals[: i - 1], rest.residuals]),
+            iterations=np.concatenate([path.iterations[: i - 1], rest.iterations]),
+            task_errors=np.concatenate([path.task_errors[: i - 1], rest.task_errors]),
             threshold=path.threshold,
             branch_switches=earlier + rest.branch_switches,
         )
     return path
+
+
+def merged_times(grid: np.ndarray, required: np.ndarray) -> np.ndarray:
+    """The sorted union of two sets of instants (s), with the grid's instants within 1e-9 of the span of a required one
+    dropped: a rounding twin (0.94 and 0.9400000000000001) would make a 1e-16 s step, whose finite differences blow up."""
+    required = np.unique(required)
+    span = max(float(np.ptp(np.concatenate([grid, required]))), 1e-300)
+    near = np.searchsorted(required, grid)
+    gap = np.minimum(
+        np.abs(grid - required[np.clip(near, 0, required.size - 1)]),
+        np.abs(grid - required[np.clip(near - 1, 0, required.size - 1)]),
+    )
+    return np.union1d(grid[gap > 1e-9 * span], required)
 
 
 def with_position_limits(robot: Robot, bounds: np.ndarray) -> Robot:
@@ -216,10 +276,12 @@ class TaskPlan:
     def __init__(self, request: TaskPlanRequest, robot: Robot, law=None):
         self.request, self.robot = request, robot
         self._start = None  # the initial configuration found when the request gives none
-        self.space = request.task_space
+        self.space = path_space(request)
         self.task = robot_task(robot, self.space)
+        check_task_rows(robot, self.task, request.task_space)
         self.mapping = request.mapping
-        self.path = build_path(request)
+        self.poses = path_poses(request, robot)
+        self.path = build_path(request, robot)
         if law is None:
             law, self.law_description = timing_law(request.timing, self.path)
         else:
@@ -253,10 +315,10 @@ class TaskPlan:
             )
         if self.task == "planar_position":  # a planar robot's tip stays in the plane z = c of its base
             plane = float(self.robot.forward(self.initial_configuration())[2, 3])
-            for i, pose in enumerate(self.request.poses):
+            for i, pose in enumerate(self.poses):
                 if abs(pose.position[2] - plane) > 1e-9 * max(1.0, abs(plane)):
                     raise InvalidProblem(
-                        f"pose {i} of the path has z = {pose.position[2]!r} but {self.robot.name} is planar: its tip moves in the plane "
+                        f"pose {i} of the path has z = {float(pose.position[2])!r} but {self.robot.name} is planar: its tip moves in the plane "
                         f"z = {plane:.12g} of its base; give z = {plane:.12g}",
                         loc=("path",),
                     )
@@ -311,7 +373,7 @@ class TaskPlan:
             self.ik, self.ik_times = self._solve_ik(self.target, times, self.initial_configuration()), times
             q = self.ik.q
         else:  # few samples: the IK follows the path through FOLLOW_SAMPLES instants, so a jump between samples is a real switch
-            dense = np.union1d(np.linspace(times[0], times[-1], FOLLOW_SAMPLES), times)
+            dense = merged_times(np.linspace(times[0], times[-1], FOLLOW_SAMPLES), times)
             self.ik, self.ik_times = self._solve_ik(self.target_at(dense), dense, self.initial_configuration()), dense
             q = self.ik.q[np.searchsorted(dense, times)]
         null_velocity = null_acceleration = None
@@ -324,6 +386,17 @@ class TaskPlan:
         )
         self.joints = JointSamples(times, q, velocity, acceleration, _jerk(times, acceleration))
         self.knot_times = times
+        self._note_jumps()
+
+    def _note_jumps(self) -> None:
+        """A note naming the jumps of the IK path (``ik.branch_switches``): the joint path is not continuous there."""
+        switches = self.ik.branch_switches
+        if switches:
+            instants = ", ".join(f"t = {s.time:.6g} s (joint {s.joint}, {s.jump:.3g})" for s in switches[:5]) + (" ..." if len(switches) > 5 else "")
+            self.ik_notes.append(
+                f"the joint path jumps {len(switches)} time(s), at {instants}: it is not continuous there, and the samples' "
+                "velocities and accelerations across a jump are finite differences of it, not a motion the robot can make"
+            )
 
     def _joint_spline(self) -> None:
         from ..plan import solve
@@ -382,7 +455,7 @@ class TaskPlan:
         from ..errors import Unreachable
 
         self.ik_notes = []
-        dense = np.union1d(np.linspace(self.law.start_time, self.law.end_time, max(self.times.size, FOLLOW_SAMPLES)), knot_times)
+        dense = merged_times(np.linspace(self.law.start_time, self.law.end_time, max(self.times.size, FOLLOW_SAMPLES)), knot_times)
         start = self.initial_configuration()
         try:
             path = self._solve_ik(self.target_at(dense), dense, start)
@@ -390,8 +463,11 @@ class TaskPlan:
             self.ik_notes.append(f"the task path between the knots is not reachable everywhere ({error.message}); the knots were solved alone")
             self.ik = self._solve_ik(self.target_at(knot_times), knot_times, start)
             self.ik_times = knot_times
+            # knots alone are too far apart for the first-order test of the task motion: the threshold only
+            self.ik.branch_switches = [s for s in self.ik.branch_switches if s.jump > self.ik.threshold]
             return self.ik.q
         self.ik, self.ik_times = path, dense
+        self._note_jumps()
         return path.q[np.searchsorted(dense, knot_times)]
 
     def _pointwise_sigma(self, t: float) -> float:
@@ -586,7 +662,7 @@ class TaskPlan:
                 "joint_types": robot.joint_types,
                 "tip_frame": robot.tip_frame,
             },
-            "task_space": self.space,
+            "task_space": self.request.task_space,
             "mapping": self.mapping,
             "path": self.path.describe(),
             "timing": {k: v for k, v in (self.law_description or {}).items() if k != "body"},

@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Strict, Tag, model_validator
 
 from ..caps import CAPS
+from ..robots.orientation import ORIENTATION_WORDS, RPY_SEQUENCE
 from ..robots.schema import RobotSpec
 from ..schema import Limits, Number, PositiveNumber, StrictInt, check_times, rule_error
 from . import orientation as orientations
@@ -43,13 +44,21 @@ class _Strict(BaseModel):
 
 
 class Orientation(_Strict):
-    """One orientation, given by exactly one of quaternion, matrix or euler (with sequence)."""
+    """One orientation, given by exactly one of quaternion, matrix (alias rotation), euler (with sequence) or rpy: the words
+    of a robot's base and tool too (``planner.robots.orientation``)."""
 
+    model_config = ConfigDict(extra="forbid", serialize_by_alias=True)  # the field rotation_rows reads and dumps as "rotation"
     quaternion: Annotated[list[Number], Field(min_length=4, max_length=4)] | None = Field(None, description="[x, y, z, w], scalar last.")
     matrix: Annotated[list[Annotated[list[Number], Field(min_length=3, max_length=3)]], Field(min_length=3, max_length=3)] | None = Field(
         None, description="3x3 rotation matrix, as a list of rows (orthonormal within 1e-6, det +1)."
     )
+    rotation_rows: Annotated[list[Annotated[list[Number], Field(min_length=3, max_length=3)]], Field(min_length=3, max_length=3)] | None = Field(
+        None, alias="rotation", description="The same as matrix (the word a robot's base and tool use)."
+    )
     euler: Annotated[list[Number], Field(min_length=3, max_length=3)] | None = Field(None, description="Euler angles [a1, a2, a3] about sequence.")
+    rpy: Annotated[list[Number], Field(min_length=3, max_length=3)] | None = Field(
+        None, description="[roll, pitch, yaw] in radians, URDF's fixed axes: R = Rz(yaw) Ry(pitch) Rx(roll), euler with sequence 'xyz'."
+    )
     sequence: str | None = Field(
         None, description="Euler axes: upper case intrinsic (moving axes, 'YXY': R = Ry(a1) Rx(a2) Ry(a3)), lower case extrinsic (fixed axes)."
     )
@@ -57,10 +66,11 @@ class Orientation(_Strict):
 
     @model_validator(mode="after")
     def _one(self):
-        given = [name for name in ("quaternion", "matrix", "euler") if getattr(self, name) is not None]
+        given = [name for name in ORIENTATION_WORDS if getattr(self, "rotation_rows" if name == "rotation" else name) is not None]
         if len(given) != 1:
             raise rule_error(
-                "orientation", f"an orientation needs exactly one of quaternion, matrix or euler (with sequence), got {', '.join(given) or 'none'}"
+                "orientation",
+                f"an orientation needs exactly one of quaternion, matrix (or rotation), euler (with sequence) or rpy, got {', '.join(given) or 'none'}",
             )
         if self.euler is None and (self.sequence is not None or "degrees" in self.model_fields_set):
             raise rule_error("orientation", "sequence and degrees go with euler angles only")
@@ -79,8 +89,10 @@ class Orientation(_Strict):
     def _rotation(self) -> np.ndarray:
         if self.quaternion is not None:
             return orientations.from_quaternion(self.quaternion)
-        if self.matrix is not None:
-            return orientations.from_matrix(self.matrix)
+        if self.matrix is not None or self.rotation_rows is not None:
+            return orientations.from_matrix(self.matrix if self.matrix is not None else self.rotation_rows)
+        if self.rpy is not None:
+            return orientations.from_euler(self.rpy, RPY_SEQUENCE)
         return orientations.from_euler(self.euler, self.sequence, self.degrees)
 
     @property
@@ -102,18 +114,30 @@ def _pose_kind(value: Any) -> str:
 
 
 PoseInput = Annotated[
-    Annotated[Pose, Tag("object")] | Annotated[list[Number], Field(min_length=3, max_length=3), Tag("list")],
+    Annotated[Pose, Tag("object")] | Annotated[list[Number], Field(min_length=2, max_length=3), Tag("list")],
     Discriminator(_pose_kind),
-    Field(description="A pose object, or a list: planar [x, y, phi], position [x, y, z]."),
+    Field(description="A pose object, or a list: planar [x, y, phi], planar_position [x, y], position [x, y, z]."),
 ]
 
 
 def pose_value(space: str, pose, where: str) -> PoseValue:
-    """A request pose as a PoseValue of the task space; raises a rule error naming ``where``."""
+    """A request pose as a PoseValue of the task space; raises a rule error naming ``where``.
+
+    planar_position: (x, y), or (x, y, z) with z on the robot's plane; a missing z is NaN until the robot fills it
+    (``planner.task.plan.build_path``)."""
+    if space == "planar_position":
+        if not isinstance(pose, list) and (pose.angle is not None or pose.orientation is not None):
+            raise rule_error("pose", f"{where}: task_space 'planar_position' is the tip's (x, y) only: no angle or orientation")
+        values = np.array(pose if isinstance(pose, list) else pose.position, dtype=float)
+        return PoseValue(np.append(values, np.nan) if values.size == 2 else values)
     d = POSITION_DIMENSION[space]
     if isinstance(pose, list):
         if space == "pose":
             raise rule_error("pose", f"{where}: a pose needs an object with position and orientation, not a list")
+        if len(pose) != 3:
+            shape = "[x, y, phi]" if space == "planar" else "[x, y, z]"
+            hint = "; a planar robot's [x, y] goes with task_space 'planar_position'" if space == "position" else ""
+            raise rule_error("pose", f"{where} has {len(pose)} values but task_space '{space}' needs 3, {shape}{hint}")
         values = np.array(pose, dtype=float)
         return PoseValue(values[:2], float(values[2])) if space == "planar" else PoseValue(values)
     if len(pose.position) != d:
@@ -224,8 +248,8 @@ class TaskPlanRequest(_Strict):
 
     method: Literal["task_plan"] = Field("task_plan", description="The kind of body (names it in a /v1/min-time request).")
     robot: RobotSpec = Field(description="A catalogue name (GET /v1/robots), a DH table {dh, tool} or a URDF {urdf, tip}.")
-    task_space: Literal["planar", "position", "pose"] = Field(
-        description="planar (x, y, phi), position (x, y, z) or pose (position and orientation)."
+    task_space: Literal["planar", "planar_position", "position", "pose"] = Field(
+        description="planar (x, y, phi), planar_position (x, y of a planar robot), position (x, y, z) or pose (position and orientation)."
     )
     path: PathModel
     timing: Timing = Field(default_factory=Timing)

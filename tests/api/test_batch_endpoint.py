@@ -20,8 +20,10 @@ from api.settings import SETTINGS, Settings
 from planner.messages import bounded_text
 from planner.min_time import min_time
 from tests.api.conftest import without_solve_time
+from tests.held_batch import HOLD_PREFIX
 from tests.live_server import free_loopback_port, running_server
 from tests.seeds import HEAVY_MIN_TIME, SEED_000, SEED_001, SEED_002, SEED_003, SEED_004
+from tests.slow_app import LATE_S, LOADED_MACHINE_S
 
 SEEDS = [SEED_000, SEED_001, SEED_002, SEED_003, SEED_004]
 SUMMARY_FIELDS = ["duration", "time_scaling", "limits_check", "peaks"]
@@ -145,9 +147,18 @@ def test_order_and_ids_are_kept(client):
     assert [item["result"]["duration"] for item in answer["items"]] == [1 + index / 10 for index in range(len(ids))]
 
 
-def test_duplicate_ids_are_kept_as_given(client):
-    answer = post_batch(client, items=[{"id": "a", **SEED_001}, {"id": "a", **SEED_003}], fields=["dof"]).json()
-    assert [(item["id"], item["result"]["dof"]) for item in answer["items"]] == [("a", 1), ("a", 2)]
+def test_duplicate_ids_are_refused_naming_both_items(client):
+    """One id rule with ``planner batch`` (planner.batching.IdCheck): two equal ids, or an integer id equal to the
+    index of an item without one, refuse the batch with 422 at the second item's id."""
+    repeated = post_batch(client, items=[{"id": "a", **SEED_001}, SEED_002, {"id": "a", **SEED_003}], fields=["dof"])
+    error = assert_error(repeated, 422, ["body", "items", 2, "id"], "items[2] has id 'a', which is also the id of items[0]")
+    assert error["type"] == "duplicate_id" and "must be unique" in error["msg"], error
+    default = post_batch(client, items=[SEED_001, SEED_002, {"id": 1, **SEED_003}], fields=["dof"])  # items[1] has id 1 already
+    assert_error(default, 422, ["body", "items", 2, "id"], "items[2] has id 1, which is also the id of items[1]")
+    later = post_batch(client, items=[{"id": 2, **SEED_001}, SEED_002, SEED_003], fields=["dof"])  # items[2]'s default is taken
+    assert_error(later, 422, ["body", "items", 2, "id"], "items[2] has no id, so its id is its position 2, which is also the id of items[0]")
+    apart = post_batch(client, items=[{"id": 5, **SEED_001}, SEED_002, {"id": "1", **SEED_003}], fields=["dof"]).json()  # "1" is not 1
+    assert [(item["id"], item["status"]) for item in apart["items"]] == [(5, "ok"), (1, "ok"), ("1", "ok")]
 
 
 def test_a_batch_over_several_chunks_uses_both_workers_and_keeps_order(client):
@@ -219,7 +230,7 @@ HOSTILE = [
     pytest.param('{"kind": "plan", "items": {"a": 1}}', ["body", "items"], "valid list", id="items_an_object"),
     pytest.param('{"kind": "plan", "items": "[]"}', ["body", "items"], "valid list", id="items_a_string"),
     pytest.param('{"kind": "plan"}', ["body", "items"], "Field required", id="items_missing"),
-    pytest.param("[1, 2]", ["body"], "the body must be a JSON object", id="body_an_array"),
+    pytest.param("[1, 2]", ["body"], 'the body must be a JSON object such as {"kind": "plan", "items": [', id="body_an_array"),
     pytest.param('{"kind": "plan", "items": [], "extra": 1}', ["body", "extra"], "Extra inputs are not permitted", id="unknown_key"),
     pytest.param('{"kind": "plan", "items": [], "fields": [["duration"]]}', ["body", "fields", 0], "valid string", id="nested_junk_in_fields"),
     pytest.param(
@@ -283,34 +294,37 @@ def test_an_item_that_is_no_object_is_422_naming_it(client, junk):
 
 # ---------- the request deadline covers the whole batch (a real server) ----------
 
-DEADLINE_S = 3.0
+DEADLINE_S = 4.0
 
 
 def test_deadline_covers_the_whole_batch_and_names_the_items_not_run():
-    """Two quick min-time items, two that hold a worker for many seconds, four more: the answer comes by the deadline
-    plus 1 s, the quick ones planned, the last four (never sent) and any heavy one stopped at the deadline not_run."""
+    """Two quick min-time items, two that hold their worker far past the deadline (by construction: tests.held_batch),
+    four more: the answer comes by the deadline plus the pool's grace, the quick ones planned, the held ones stopped at
+    the deadline and the last four (never sent) not_run, each saying why; the workers are replaced for the next request."""
     quick = {**SEED_001, "methods": ["uniform_scaling"]}
-    items = [{"id": f"quick-{n}", **quick} for n in range(2)] + [{"id": f"heavy-{n}", **HEAVY_MIN_TIME} for n in range(2)]
+    items = [{"id": f"quick-{n}", **quick} for n in range(2)] + [{**quick, "id": f"{HOLD_PREFIX}-{n}"} for n in range(2)]
     items += [{"id": f"late-{n}", **quick} for n in range(4)]
-    with running_server(env={"PLANNER_REQUEST_DEADLINE_S": str(DEADLINE_S)}) as live:
+    with running_server(env={"PLANNER_REQUEST_DEADLINE_S": str(DEADLINE_S)}, sleep_route=True) as live:
         import httpx
 
+        warm = httpx.post(f"{live.base_url}/v1/batch", json={"kind": "min-time", "items": [quick, quick]}, timeout=LOADED_MACHINE_S)
         started = time.monotonic()
         response = httpx.post(f"{live.base_url}/v1/batch", json={"kind": "min-time", "items": items, "fields": ["fastest"]}, timeout=60)
         elapsed = time.monotonic() - started
         again = httpx.post(f"{live.base_url}/v1/batch", json={"kind": "min-time", "items": [quick]}, timeout=60)  # workers replaced
+    assert warm.status_code == 200, warm.text[:800]
     assert response.status_code == 200, response.text[:800]
-    assert elapsed < DEADLINE_S + 1.0, elapsed
+    assert DEADLINE_S - 0.5 < elapsed < DEADLINE_S + LATE_S, elapsed
     answer = response.json()
     by_id = {item["id"]: item for item in answer["items"]}
     assert [item["id"] for item in answer["items"]] == [item["id"] for item in items]
     assert [by_id[f"quick-{n}"]["status"] for n in range(2)] == ["ok", "ok"]
+    assert all(by_id[f"quick-{n}"]["result"]["fastest"] == "uniform_scaling" for n in range(2))
     late = [by_id[f"late-{n}"]["error"] for n in range(4)]
     assert all(error["type"] == "not_run" and "PLANNER_REQUEST_DEADLINE_S" in error["message"] for error in late)
-    heavy = [by_id[f"heavy-{n}"] for n in range(2)]
-    stopped = [item for item in heavy if item["status"] == "error"]
-    assert all(item["error"]["type"] == "not_run" and "ran past the request deadline" in item["error"]["message"] for item in stopped)
-    assert answer["counts"]["not_run"] == 4 + len(stopped) and answer["counts"]["ok"] == 2 + (2 - len(stopped))
+    held = [by_id[f"{HOLD_PREFIX}-{n}"]["error"] for n in range(2)]
+    assert all(error["type"] == "not_run" and "ran past the request deadline" in error["message"] for error in held)
+    assert answer["counts"]["not_run"] == 6 and answer["counts"]["ok"] == 2
     assert again.status_code == 200 and again.json()["items"][0]["result"]["fastest"] == "uniform_scaling"
 
 

@@ -3,7 +3,6 @@ disconnect that cancels its worker task (defect 14). Loopback only, a bounded nu
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import time
@@ -14,7 +13,8 @@ import pytest
 from api.serving import connection_budget
 from api.settings import Settings
 from tests.live_server import running_server
-from tests.seeds import HEAVY_MIN_TIME, SEED_003
+from tests.seeds import SEED_003
+from tests.slow_app import LOADED_MACHINE_S, SLEEP_PAST_ANY_DEADLINE_S, SLEEP_ROUTE
 
 MAX_CONNECTIONS = 64
 IDLE_SOCKETS = 300
@@ -44,19 +44,15 @@ def test_idle_connections_are_bounded_and_timed_out():
         trickling = socket.create_connection(("127.0.0.1", live.port))
         trickling.sendall(b"GET /healthz HTTP/1.1\r\nHost: slow")  # a head that never completes
         try:
-            time.sleep(0.3)
-            # the oldest idle connections made room: the server holds at most the cap (its fds say so)
-            assert open_fds(live.pid) <= baseline + MAX_CONNECTIONS + 2
-            started = time.monotonic()
-            response = httpx.get(f"{live.base_url}/healthz", timeout=5)
+            # the oldest idle connections made room: the server holds at most the cap (its fds say so); polled, bounded
+            assert wait_for(lambda: open_fds(live.pid) <= baseline + MAX_CONNECTIONS + 2), open_fds(live.pid)
+            response = httpx.get(f"{live.base_url}/healthz", timeout=30)
             assert response.status_code == 200 and response.json()["status"] == "ok"
-            assert time.monotonic() - started < 1.0
             # past the head timeout every connection that sent no complete request is closed
-            time.sleep(HEAD_TIMEOUT_S + 1.0)
-            assert all(closed_by_server(sock) for sock in idle + [trickling])
-            assert open_fds(live.pid) <= baseline + 2
+            assert wait_for(lambda: all(closed_by_server(sock) for sock in idle + [trickling]), timeout_s=HEAD_TIMEOUT_S + LOADED_MACHINE_S)
+            assert wait_for(lambda: open_fds(live.pid) <= baseline + 2), open_fds(live.pid)
             # a keep-alive client that does send requests is served throughout
-            with httpx.Client(base_url=live.base_url, timeout=5) as client:
+            with httpx.Client(base_url=live.base_url, timeout=30) as client:
                 for _ in range(3):
                     assert client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling"]}).json()["methods"]["uniform_scaling"][
                         "duration"
@@ -151,25 +147,27 @@ ABANDONED = 6
 
 
 def test_a_client_disconnect_cancels_its_worker_task():
-    body = json.dumps(HEAVY_MIN_TIME).encode()
-    head = b"POST /v1/min-time HTTP/1.1\r\nHost: test\r\nContent-Type: application/json\r\nContent-Length: %d\r\n\r\n" % len(body)
-    with running_server() as live:
+    """Requests that sleep 600 s in a worker (slow by construction), abandoned: their tasks are cancelled, so the next
+    request is served at once (a replacement's warm-up: seconds on a loaded machine), not after the deadline of 20 s that
+    each abandoned one would otherwise hold the worker for."""
+    deadline_s = 20.0
+    head = b"POST %s?seconds=%g HTTP/1.1\r\nHost: test\r\nContent-Length: 0\r\n\r\n" % (SLEEP_ROUTE.encode(), SLEEP_PAST_ANY_DEADLINE_S)
+    with running_server(env={"PLANNER_REQUEST_DEADLINE_S": str(deadline_s)}, sleep_route=True) as live:
         with httpx.Client(base_url=live.base_url, timeout=30) as client:
             size = client.get("/healthz").json()["solver_workers"]["size"]
             sockets = []
             for _ in range(ABANDONED):
                 sock = socket.create_connection(("127.0.0.1", live.port))
-                sock.sendall(head + body)
+                sock.sendall(head)
                 sockets.append(sock)
             assert wait_for(lambda: client.get("/healthz").json()["solver_workers"]["busy"] == size)
             for sock in sockets:  # the clients give up, all at once
                 sock.close()
             started = time.monotonic()
-            answer = client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling"]})
+            answer = client.post(SLEEP_ROUTE, params={"seconds": 0})
             waited = time.monotonic() - started
-            assert answer.status_code == 200
-            assert answer.json()["methods"]["uniform_scaling"]["duration"] == pytest.approx(2.4028, abs=1e-4)
-            assert waited < 5.0  # not the ~20 s the abandoned requests would have run
+            assert answer.status_code == 200 and answer.json() == {"slept_s": 0.0}, answer.text
+            assert waited < deadline_s / 2  # not the 20 s (or more) the abandoned requests would have held the worker
 
             def back_to_strength() -> bool:  # the abandoned tasks are gone: none runs, none waits
                 workers = client.get("/healthz").json()["solver_workers"]
@@ -178,7 +176,7 @@ def test_a_client_disconnect_cancels_its_worker_task():
             assert wait_for(back_to_strength)
 
 
-def wait_for(condition, timeout_s: float = 10.0) -> bool:
+def wait_for(condition, timeout_s: float = LOADED_MACHINE_S) -> bool:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         if condition():

@@ -1,4 +1,9 @@
-"""The hard per-request deadline: solver worker processes killed past it, 503 with the reason, then served again."""
+"""The hard per-request deadline: solver worker processes killed past it, 503 with the reason, then served again.
+
+A request past its deadline is slow by construction (``tests.slow_app``: the pool's ``sleep`` task asked for far longer
+than any deadline here), never a body that is merely heavy today; waits are polled with a bounded timeout, and a request
+that needs a fresh worker (its warm-up and first solve take 1-7 s on a loaded 2-core machine) gets a deadline well above that.
+"""
 
 from __future__ import annotations
 
@@ -18,10 +23,15 @@ from api.routes.plan import runs_in_worker
 from api.settings import DEADLINE_BOUND_CAPS, DEADLINE_BOUND_NOTE, QUEUE_PER_WORKER, SERVICE_LIMITS, Settings
 from api.workers import RequestDeadlineExceeded, SolverPool, WorkerUnavailable, budget_margin_s
 from planner.caps import Caps
-from tests.api.conftest import without_solve_time
-from tests.seeds import HEAVY_MIN_TIME, SEED_003
+from tests.api.conftest import wait_until_warm, without_solve_time
+from tests.seeds import SEED_003
+from tests.slow_app import LATE_S, LOADED_MACHINE_S, SLEEP_PAST_ANY_DEADLINE_S, SLEEP_ROUTE, create_slow_app, wait_until
 
-DEADLINE_S = 1.0
+DEADLINE_S = 2.0
+"""The short deadline: the sleeping request runs past it (by 300x), so the test waits only this long for the 503."""
+ROOMY_DEADLINE_S = 30.0
+"""A deadline a fresh worker's warm-up plus its first solve (kernels loaded from the cache) meets even on a loaded machine."""
+SEED_003_UNIFORM_S = 2.4028
 
 
 def process_gone(pid: int) -> bool:
@@ -33,58 +43,83 @@ def process_gone(pid: int) -> bool:
         return True
 
 
+def serves_seed_003(client: TestClient) -> None:
+    """A real min-time request answers seed 003's uniform duration (2.4028 s)."""
+    answer = client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling"]})
+    assert answer.status_code == 200, answer.text
+    assert answer.json()["methods"]["uniform_scaling"]["duration"] == pytest.approx(SEED_003_UNIFORM_S, abs=1e-4)
+
+
 @pytest.fixture(scope="module")
 def short_deadline_client():
     settings = Settings(request_deadline_s=DEADLINE_S, solver_workers=1)
-    with TestClient(create_app(settings), raise_server_exceptions=False) as test_client:
+    with TestClient(create_slow_app(settings), raise_server_exceptions=False) as test_client:
+        wait_until_warm(test_client)
+        yield test_client
+
+
+@pytest.fixture(scope="module")
+def roomy_deadline_client():
+    settings = Settings(request_deadline_s=ROOMY_DEADLINE_S, solver_workers=1)
+    with TestClient(create_slow_app(settings), raise_server_exceptions=False) as test_client:
+        wait_until_warm(test_client)
         yield test_client
 
 
 def test_a_request_past_the_deadline_gets_503_and_the_next_one_is_served(short_deadline_client):
-    pool = short_deadline_client.app.state.solver_pool
+    """A task that sleeps 600 s under a 2 s deadline: 503 with the reason between 2 s and 2 s + LATE_S, its worker
+    killed and reaped; the replacement then serves the next request (the same route, a 0 s sleep)."""
+    client = short_deadline_client
+    pool = client.app.state.solver_pool
+    assert wait_until(lambda: pool.status()["alive"] == 1)
     (before,) = pool.pids()
+    killed = pool.killed
     started = time.monotonic()
-    response = short_deadline_client.post("/v1/min-time", json=HEAVY_MIN_TIME)
+    response = client.post(SLEEP_ROUTE, params={"seconds": SLEEP_PAST_ANY_DEADLINE_S})
     elapsed = time.monotonic() - started
-    assert response.status_code == 503
+    assert response.status_code == 503, response.text
     assert response.headers["retry-after"] == "1"
     (error,) = response.json()["detail"]
     assert error["type"] == "request_deadline"
     assert error["msg"].startswith(f"the computation ran past the request deadline of {DEADLINE_S:g} s (PLANNER_REQUEST_DEADLINE_S)")
-    assert DEADLINE_S <= elapsed < DEADLINE_S + 2
-    assert pool.killed == 1
-    assert process_gone(before)
+    assert DEADLINE_S <= elapsed < DEADLINE_S + LATE_S
+    assert pool.killed == killed + 1
+    assert wait_until(lambda: process_gone(before), timeout_s=10)
 
-    answer = short_deadline_client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling"]})
+    assert wait_until(lambda: pool.status()["alive"] == 1 and before not in pool.pids())  # the replacement is warm
+    answer = client.post(SLEEP_ROUTE, params={"seconds": 0})
     assert answer.status_code == 200, answer.text
-    assert answer.json()["methods"]["uniform_scaling"]["duration"] == pytest.approx(2.4028, abs=1e-4)
+    assert answer.json() == {"slept_s": 0.0}
     (after,) = pool.pids()
-    assert after != before
+    assert after != before and pool.killed == killed + 1
 
 
-def test_a_worker_that_dies_is_replaced(short_deadline_client):
+def test_a_worker_that_dies_is_replaced(roomy_deadline_client):
     """The idle slot notices the death by itself and warms a replacement; a request arriving meanwhile waits
     for it (within its deadline) instead of failing."""
-    pool = short_deadline_client.app.state.solver_pool
+    client = roomy_deadline_client
+    pool = client.app.state.solver_pool
+    assert wait_until(lambda: pool.status()["alive"] == 1)
     (victim,) = pool.pids()
     os.kill(victim, 9)
-    answer = short_deadline_client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling"]})  # at once
-    assert answer.status_code == 200, answer.text
-    assert answer.json()["methods"]["uniform_scaling"]["duration"] == pytest.approx(2.4028, abs=1e-4)
+    serves_seed_003(client)  # sent at once: it waits for the replacement
     assert process_gone(victim) and victim not in pool.pids()
 
     (second,) = pool.pids()
     os.kill(second, 9)
-    deadline = time.monotonic() + 5
-    while not (pool.pids() and second not in pool.pids() and pool.status()["alive"] == 1) and time.monotonic() < deadline:
-        time.sleep(0.02)  # no request is sent: the replacement must come from the pool itself
-    assert pool.status()["alive"] == 1 and second not in pool.pids() and process_gone(second)
+    # no request is sent: the replacement must come from the pool itself
+    assert wait_until(lambda: bool(pool.pids()) and second not in pool.pids() and pool.status()["alive"] == 1)
+    assert process_gone(second)
 
 
 def test_a_wall_time_cap_above_the_deadline_returns_the_best_answer_by_the_deadline():
     """Issue 12, defect 13: a 1,000-knot body asking for more optimization time than the request has gets the
-    best durations found by the deadline (200), not a 503; the cap in force is listed below the deadline."""
-    deadline_s = 2.0
+    best durations found by the deadline (200), not a 503; the cap in force is listed below the deadline.
+
+    The optimization needs far longer than the deadline by construction (2,000 Nelder-Mead iterations over 999
+    durations: ~15 s for ~950 on this machine), so it is the budget that stops it (its note says so); the worker is
+    warmed by a first request, so the budget is not spent loading the kernels."""
+    deadline_s = 6.0
     knots = 1_000
     body = {
         "method": "cubic_spline",
@@ -96,14 +131,17 @@ def test_a_wall_time_cap_above_the_deadline_returns_the_best_answer_by_the_deadl
     }
     settings = Settings(request_deadline_s=deadline_s, solver_workers=1)
     with TestClient(create_app(settings), raise_server_exceptions=False) as client:
+        wait_until_warm(client)
+        serves_seed_003(client)  # the worker's first solve loads the compiled kernels: not on the timed request
         started = time.monotonic()
         response = client.post("/v1/min-time", json=body)
         elapsed = time.monotonic() - started
         limits = {row["name"]: row["value"] for row in client.get("/v1/limits").json()}
-    assert response.status_code == 200, response.text
-    assert elapsed < deadline_s + 0.5
+    assert response.status_code == 200, response.text  # answered by the deadline: past it the worker is killed (503)
+    assert elapsed < deadline_s + LATE_S
     methods = response.json()["methods"]
     assert methods["optimized_durations"]["status"] == "ok", methods["optimized_durations"]
+    assert any(note.startswith("stopped at the wall-time cap") for note in methods["optimized_durations"]["notes"]), methods["optimized_durations"]
     assert methods["optimized_durations"]["duration"] <= methods["uniform_scaling"]["duration"] * (1 + 1e-9)  # never worse than where it starts
     assert methods["optimized_durations"]["max_limit_ratio"] <= 1 + 1e-9
     assert limits["max_optimized_durations_wall_time_s"] == pytest.approx(deadline_s - budget_margin_s(deadline_s))
@@ -132,32 +170,37 @@ def test_large_plans_and_limit_qps_run_in_the_worker_with_the_same_numbers(clien
 
 
 def test_pool_answers_busy_when_no_worker_frees_up_in_time():
+    """A request that finds the only worker held (by a task sleeping 600 s under a 6 s deadline) waits its own 0.5 s
+    deadline for it, then gets WorkerUnavailable; the holder is killed at its deadline; a replacement serves next."""
     pool = SolverPool(1, deadline_s=0.5)
     try:
         pool.start()
+        assert wait_until(lambda: pool.status()["alive"] == 1)
         outcome = []
 
-        def occupy() -> None:  # holds the only worker well past the second request's own 0.5 s deadline
+        def occupy() -> None:  # holds the only worker far past the second request's own 0.5 s deadline
             try:
-                pool.run("sleep", 5.0, deadline_s=2.0)
+                pool.run("sleep", SLEEP_PAST_ANY_DEADLINE_S, deadline_s=6.0)
             except RequestDeadlineExceeded as error:
                 outcome.append(error.kind)
 
         occupied = threading.Thread(target=occupy)
         occupied.start()
-        time.sleep(0.1)
+        assert wait_until(lambda: pool.status()["busy"] == 1, timeout_s=5)  # polled, not a fixed sleep: the worker is taken
+        started = time.monotonic()
         with pytest.raises(WorkerUnavailable, match="all 1 solver workers stayed busy for the whole request deadline of 0.5 s"):
             pool.run("sleep", 0.0)
-        occupied.join()
+        assert 0.5 <= time.monotonic() - started
+        occupied.join(timeout=6.0 + LATE_S + LOADED_MACHINE_S)
         assert outcome == ["request_deadline"]
-        assert pool.run("sleep", 0.01, deadline_s=5) == 0.01
+        assert pool.run("sleep", 0.01, deadline_s=ROOMY_DEADLINE_S) == 0.01
     finally:
         pool.close()
     assert pool.pids() == []
 
 
 def test_pool_retires_a_worker_after_max_tasks():
-    pool = SolverPool(1, deadline_s=5, max_tasks=2)
+    pool = SolverPool(1, deadline_s=ROOMY_DEADLINE_S, max_tasks=2)  # the third task waits for a fresh worker's warm-up
     try:
         pool.start()
         (first,) = pool.pids()
@@ -274,7 +317,11 @@ def test_workers_start_from_a_script_without_a_file():
         "from fastapi.testclient import TestClient\n"
         "from api.app import create_app\n"
         "from api.settings import Settings\n"
-        "with TestClient(create_app(Settings(solver_workers=1))) as client:\n"
+        "import time\n"
+        f"with TestClient(create_app(Settings(solver_workers=1, request_deadline_s={ROOMY_DEADLINE_S}))) as client:\n"
+        f"    until = time.monotonic() + {LOADED_MACHINE_S}\n"
+        "    while client.get('/healthz').status_code != 200 and time.monotonic() < until:  # the warm-up runs in the background\n"
+        "        time.sleep(0.1)\n"
         "    r = client.post('/v1/plot?format=svg', json={'method': 'quintic', 'times': [0, 1], 'start': {'position': 0}, 'goal': {'position': 1}})\n"
         "    print(r.status_code, r.content[:5])\n"
     )
@@ -283,7 +330,7 @@ def test_workers_start_from_a_script_without_a_file():
         input=script,
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=4 * LOADED_MACHINE_S,
         cwd=os.path.dirname(os.path.dirname(os.path.dirname(__file__))),
     )
     assert done.stdout.strip() == "200 b'<?xml'", done.stderr[-2000:]

@@ -485,3 +485,23 @@ def test_body_without_json_content_type_is_422(client):
 def test_unknown_path_and_wrong_method_answer_json(client):
     assert client.get("/v1/nothing").json() == {"detail": "Not Found"}
     assert client.get("/v1/plan").status_code == 405
+
+
+@pytest.mark.parametrize("endpoint", ["/v1/plan", "/v1/min-time"])
+def test_a_state_given_as_a_list_says_what_a_state_is(client, endpoint):
+    """Issue 23: "start": [0] got pydantic's "Input should be a valid dictionary or object to extract fields from"."""
+    body = {"method": "quintic", "times": [0, 2], "start": [0], "goal": {"position": [90]}, "limits": {"velocity": 250}}
+    entry = single_error(client.post(endpoint, json=body))
+    assert entry["loc"] == ["body", "quintic", "start"]
+    assert entry["msg"] == (
+        'start is a state, a JSON object {"position": ..., "velocity": ..., "acceleration": ...} '
+        '(position required; velocity, acceleration optional), not a JSON array; e.g. "start": {"position": [0]}'
+    )
+
+
+def test_a_limit_with_a_unit_says_limits_are_numbers_in_the_bodys_units(client):
+    body = {"method": "quintic", "times": [0, 2], "start": {"position": 0}, "goal": {"position": 90}, "limits": {"velocity": "90 deg/s"}}
+    entry = single_error(client.post("/v1/plan", json=body))
+    assert entry["loc"][:4] == ["body", "quintic", "limits", "velocity"]
+    assert entry["msg"].startswith("limits.velocity is a positive number in the body's units (units/s, units being the positions'")
+    assert entry["msg"].endswith("not '90 deg/s'") and entry["input"] == "90 deg/s"

@@ -103,7 +103,9 @@ BODY_CASES = [
     pytest.param({**SPLINE, "times": [0, "1", 2]}, "times", "valid number", id="string_time"),
     pytest.param({**SPLINE, "positions": [0, True, 0]}, "positions", "valid number", id="boolean_position"),
     pytest.param({**SPLINE, "samples": True}, "samples", "valid integer", id="boolean_samples"),
-    pytest.param({**SPLINE, "limits": {"velocity": "fast"}}, "velocity", "valid number", id="string_limit"),
+    pytest.param(
+        {**SPLINE, "limits": {"velocity": "fast"}}, "velocity", "limits.velocity is a positive number in the body's units", id="string_limit"
+    ),
     # magnitudes: over the cap, and inside it but overflowing in the computation
     pytest.param({**SPLINE, "times": [0, 1, 2e10]}, "times", "less than or equal to 1000000000", id="time_over_magnitude_cap"),
     pytest.param({**SPLINE, "positions": [0, -1e300, 0]}, "positions", "greater than or equal to -1000000000", id="position_over_cap"),
@@ -379,7 +381,12 @@ LONE_SURROGATE_CASES = [  # JSON escapes the parser accepts; a lone surrogate ca
     pytest.param("{" + LIMITED + ', "\\ud800": 1}', None, UNICODE_RULE, id="in_a_key"),
     pytest.param("{" + LIMITED + ', "basis": "\\ud800"}', "basis", UNICODE_RULE, id="in_basis"),
     pytest.param("{" + LIMITED + ', "joint_names": ["\\udfff"]}', "joint_names", UNICODE_RULE, id="in_joint_names"),
-    pytest.param("{" + LIMITED + ', "limits": {"velocity": "\\ud800"}}', "velocity", "valid number", id="for_a_number"),
+    pytest.param(
+        "{" + LIMITED + ', "limits": {"velocity": "\\ud800"}}',
+        "velocity",
+        "limits.velocity is a positive number in the body's units",
+        id="for_a_number",
+    ),
 ]
 
 

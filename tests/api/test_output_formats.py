@@ -158,3 +158,65 @@ def test_served_profile_families_end_bit_exact(client, method):
 def test_every_registered_family_is_covered_by_the_exact_end_tests():
     covered = {body["method"] for body in family_bodies(0).values()} | {"trapezoidal", "double_s"}
     assert set(planner.FAMILIES) <= covered, f"add a body for {sorted(set(planner.FAMILIES) - covered)} to the exact-end tests"
+
+
+# ---------- CSV on the other solver endpoints, and CSV-safe names ----------
+
+
+def test_csv_header_neutralises_formula_names_over_http(client):
+    body = {**family_bodies(1)["quintic"], "samples": 3, "joint_names": ["=cmd|' /C calc'!A0", "+SUM(1)"]}
+    header, _ = post_csv(client, body, params={"format": "csv"})
+    assert header[1::3] == ["'=cmd|' /C calc'!A0 position", "'+SUM(1) position"]
+
+
+@pytest.mark.parametrize("names", [["a\tb", "c"], ["a", "a"], ["x\u2028", "y"]])
+def test_unprintable_or_repeated_joint_names_are_a_422_naming_the_field(client, names):
+    response = client.post("/v1/plan", json={**family_bodies(1)["quintic"], "joint_names": names}, params={"format": "csv"})
+    assert response.status_code == 422
+    detail = response.json()["detail"][0]
+    assert detail["loc"][-1] == "joint_names" and "joint_names[" in detail["msg"]
+
+
+@pytest.mark.parametrize("how", ["query", "accept"])
+def test_task_plan_answers_its_joint_samples_as_csv(client, how):
+    from api.routes.task_plan import TASK_PLAN_EXAMPLES
+
+    body = {**TASK_PLAN_EXAMPLES["seed_002_rpr_line"]["value"], "samples": 5}
+    answer = client.post("/v1/task-plan", json=body).json()
+    kwargs = {"params": {"format": "csv"}} if how == "query" else {"headers": {"accept": "text/csv"}}
+    response = client.post("/v1/task-plan", json=body, **kwargs)
+    assert response.status_code == 200, response.text
+    assert response.headers["content-type"] == "text/csv; charset=utf-8"
+    rows = list(csv.reader(io.StringIO(response.text, newline="")))
+    names = answer["robot"]["joint_names"]
+    assert rows[0] == ["time [s]"] + [f"{j} {q}" for j in names for q in QUANTITIES]
+    table = np.array([[float(x) for x in row] for row in rows[1:]])
+    assert bits(table[:, 0]) == bits(answer["samples"]["time"])
+    for k, quantity in enumerate(QUANTITIES):
+        assert bits(table[:, 1 + k :: 3]) == bits(answer["samples"][quantity])
+    assert client.post("/v1/task-plan", json=body, params={"format": "json"}, headers={"accept": "text/csv"}).json() == answer
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "loc"), [({"params": {"format": "csv"}}, ["query", "format"]), ({"headers": {"accept": "text/csv"}}, ["header", "accept"])]
+)
+def test_min_time_refuses_csv_with_a_422_instead_of_json(client, kwargs, loc):
+    body = {**family_bodies(1)["quintic"], "limits": {"velocity": 100, "acceleration": 1000}, "methods": ["uniform_scaling"]}
+    response = client.post("/v1/min-time", json=body, **kwargs)
+    assert response.status_code == 422 and response.headers["content-type"] == "application/json"
+    detail = response.json()["detail"][0]
+    assert detail["loc"] == loc and detail["type"] == "csv_not_available"
+    assert "no CSV form" in detail["msg"] and "format=json" in detail["msg"] and "/v1/plan?format=csv" in detail["msg"]
+    assert client.post("/v1/min-time", json=body, params={"format": "json"}, headers={"accept": "text/csv"}).status_code == 200
+
+
+@pytest.mark.parametrize("method", ["double_s", "trapezoidal"])
+def test_a_standstill_is_a_200_on_every_endpoint(client, method):
+    body = {"method": method, "positions": [[0.5, 2.0], [0.5, 2.0]], "limits": {"velocity": 1, "acceleration": 2, "jerk": 5}}
+    answer = post_json(client, body)
+    assert answer["duration"] == 0.0 and answer["samples"]["time"] == [0.0]
+    header, table = post_csv(client, body, params={"format": "csv"})
+    assert table.tolist() == [[0.0, 0.5, 0.0, 0.0, 2.0, 0.0, 0.0]]
+    assert client.post("/v1/plot", json=body).status_code == 200
+    compared = client.post("/v1/min-time", json=body)
+    assert compared.status_code == 200 and compared.json()["fastest"] is None

@@ -62,3 +62,32 @@ def test_api_errors_are_shown(page):
     page.wait_for_selector("#errors:not([hidden])")
     text = page.text_content("#errors")
     assert "HTTP 422" in text and "times must be strictly increasing: times[1]=0.0 <= times[0]=0.0" in text
+
+
+def test_a_task_problem_is_posted_to_its_endpoint_and_drawn_as_a_task_plot(page):
+    """Issue 23 item 19: panda-task-line names /v1/task-plan; the page posted every body to /v1/plan (422 "method
+    'task_plan' is not a method"). Now Plan posts it to /v1/task-plan and draws /v1/task-plan/plot."""
+    posted = []
+    page.on("request", lambda request: posted.append(request.url.split("/", 3)[3]) if request.method == "POST" else None)
+    page.click("button[data-name='panda-task-line']")
+    page.wait_for_function("() => document.getElementById('problem-source').textContent.endsWith('/v1/task-plan')")
+    page.click("#plan-button")
+    page.wait_for_function(FIGURE_SHOWN)
+    assert posted == ["v1/task-plan", "v1/task-plan/plot?format=png"]
+    assert page.is_hidden("#errors")
+    assert page.text_content("#robot") == "panda (7 joints)" and page.text_content("#duration") == "2 s"
+    assert page.text_content("#limits-state") == "satisfied"
+    assert "8/8 reproduced" in page.text_content("#expected")  # the problem file's expected values, checked by the page
+    rows = page.eval_on_selector_all("#joint-peaks tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))")
+    assert [row[0] for row in rows[1:]] == [f"panda_joint{j}" for j in range(1, 8)]
+    assert page.evaluate("document.getElementById('figure').naturalWidth") >= 800
+
+
+def test_min_time_of_a_task_problem_shows_the_methods_along_its_path(page):
+    page.click("button[data-name='seed-003-rp-line-through-singularity']")
+    page.wait_for_function("() => document.getElementById('problem-source').textContent.endsWith('/v1/task-plan')")
+    page.click("#min-time-button")
+    page.wait_for_selector("#method-table")
+    rows = page.eval_on_selector_all("#method-table tr", "rows => rows.map(r => [...r.cells].map(c => c.textContent))")
+    assert {row[0]: row[1] for row in rows[1:]}["toppra"] == "ok"
+    assert page.is_hidden("#errors") and page.is_hidden("#figure-box")

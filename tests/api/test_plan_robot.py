@@ -63,3 +63,29 @@ def test_a_robot_with_another_joint_count_is_a_422_naming_robot(client):
     assert "robot" in response.text and "2" in response.json()["detail"][0]["msg"]
     nxt = client.post("/v1/plan", json=RP_LINE)
     assert nxt.status_code == 200
+
+
+PANDA_DEGREES = {
+    "method": "quintic",
+    "times": [0, 2],
+    "start": {"position": [0, -45, 0, -135, 0, 90, 45]},
+    "goal": {"position": [90, 0, 45, -90, 30, 120, 0]},
+    "robot": "panda",
+}
+"""A Panda motion written in degrees (the catalogue's limits are in rad): joint 3 starts at -135, 43.9 times past its -3.0718 rad."""
+
+
+def test_a_robot_motion_far_beyond_its_rad_limits_gets_a_note_on_units(client):
+    answer = client.post("/v1/plan", json=PANDA_DEGREES).json()
+    assert not answer["limits_check"]["satisfied"]
+    first = answer["time_scaling"]["notes"][0]
+    ratio = 135 / 3.0718  # joint 3's start against its lower bound, the largest excess of this motion
+    assert first.startswith(f"the motion is {ratio:.3g} times beyond robot panda's own position limit (joint 3): the robot's limits are in rad and m")
+    assert first.endswith("if the positions are in degrees, give them in rad (times pi/180)")
+
+
+def test_the_same_motion_in_rad_gets_no_note_on_units(client):
+    in_rad = {**PANDA_DEGREES, **{end: {"position": [math.radians(x) for x in PANDA_DEGREES[end]["position"]]} for end in ("start", "goal")}}
+    answer = client.post("/v1/plan", json=in_rad).json()
+    assert answer["limits_check"]["satisfied"]
+    assert not any("rad and m" in note for note in answer["time_scaling"]["notes"])

@@ -4,6 +4,10 @@ Faults inside the worker come from ``api.workers._misbehave`` (a task that exist
 on the server's side of the pipe are injected by wrapping the slots' connection objects in-process. After
 each one: every slot holds a live worker, the broken one has been replaced (or kept, when the fault did
 not touch the pipe), and a real min-time request answers seed 003's uniform duration, 2.4028 s.
+
+Nothing here depends on this machine's speed: the only fault answered by the deadline is ``hang`` (it never ends by
+itself), the deadline leaves room for a replacement's warm-up on a loaded machine (the ``exit`` fault runs on two
+workers), and every wait is polled with a bounded timeout (``tests.slow_app.wait_until``).
 """
 
 from __future__ import annotations
@@ -18,21 +22,18 @@ import api.workers as workers
 from api.app import create_app
 from api.settings import Settings
 from api.workers import RequestDeadlineExceeded, SolverPool, WorkerUnavailable
+from planner.errors import InputCrashedSolver
 from planner.min_time.schema import parse_min_time
+from tests.api.conftest import wait_until_warm
 from tests.seeds import SEED_003
+from tests.slow_app import LATE_S, wait_until
 
 POOL_SIZE = 2
-DEADLINE_S = 2.0
+DEADLINE_S = 8.0
+"""The pool's deadline: above a replacement's warm-up on a loaded 2-core machine (1.5-4 s measured), so only ``hang`` meets it."""
+ROOMY_DEADLINE_S = 30.0
+"""The deadline of the check that a (fresh) worker serves: its first solve loads the compiled kernels (1-3 s loaded)."""
 SEED_003_UNIFORM_S = 2.4028
-
-
-def wait_until(condition, timeout_s: float = 10.0) -> bool:
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if condition():
-            return True
-        time.sleep(0.02)
-    return condition()
 
 
 def at_full_strength(pool: SolverPool) -> bool:
@@ -41,7 +42,7 @@ def at_full_strength(pool: SolverPool) -> bool:
 
 
 def assert_serves_seed_003(pool: SolverPool) -> None:
-    answer = json.loads(pool.run("min_time", parse_min_time({**SEED_003, "methods": ["uniform_scaling"]})))
+    answer = json.loads(pool.run("min_time", parse_min_time({**SEED_003, "methods": ["uniform_scaling"]}), deadline_s=ROOMY_DEADLINE_S))
     assert answer["methods"]["uniform_scaling"]["duration"] == pytest.approx(SEED_003_UNIFORM_S, abs=1e-4)
 
 
@@ -60,8 +61,8 @@ WORKER_FAULTS = [
     ("unpicklable", RuntimeError, "cannot send the result", False),
     ("memory", WorkerUnavailable, "ran out of memory", True),
     ("base", WorkerUnavailable, "KeyboardInterrupt", True),
-    ("exit", WorkerUnavailable, "stopped unexpectedly (exit code 3)", True),  # run twice (a death is retried once), then 503
-    ("hang", RequestDeadlineExceeded, "ran past the request deadline of 2 s", True),
+    ("exit", InputCrashedSolver, "made the solver process die (exit code 3) on two fresh solver workers", True),  # retried once, then 422
+    ("hang", RequestDeadlineExceeded, f"ran past the request deadline of {DEADLINE_S:g} s", True),
     ("garbage", WorkerUnavailable, "could not be received (UnpicklingError)", True),
     ("extra_reply", None, "first answer", True),
 ]
@@ -77,7 +78,11 @@ def test_a_fault_inside_the_worker_leaves_the_pool_at_full_strength(pool, kind, 
     else:
         with pytest.raises(error, match=words.replace("(", r"\(").replace(")", r"\)")):
             pool.run("misbehave", kind)
-    assert time.monotonic() - started < DEADLINE_S + 1.0
+    elapsed = time.monotonic() - started
+    if kind == "hang":  # ended by the deadline: the worker was killed there
+        assert DEADLINE_S <= elapsed < DEADLINE_S + LATE_S, elapsed
+    else:  # answered by the fault itself, before the deadline
+        assert elapsed < DEADLINE_S, elapsed
     assert wait_until(lambda: at_full_strength(pool) and bool(set(pool.pids()) - before) == replaced), (kind, before, pool.pids())
     assert_serves_seed_003(pool)
     assert at_full_strength(pool)
@@ -146,13 +151,18 @@ def test_a_dead_idle_worker_is_replaced_before_the_next_request(pool):
     for pid in victims:
         os.kill(pid, signal.SIGKILL)
     # no request: the idle slots notice and replace their workers by themselves
-    assert wait_until(lambda: at_full_strength(pool) and not set(pool.pids()) & set(victims), timeout_s=5)
+    assert wait_until(lambda: at_full_strength(pool) and not set(pool.pids()) & set(victims))
     assert_serves_seed_003(pool)
 
 
 def test_healthz_reports_a_degraded_pool_and_its_recovery(monkeypatch):
-    settings = Settings(solver_workers=1, request_deadline_s=DEADLINE_S)
+    """A replacement that cannot start (no file descriptors) makes /healthz 503 degraded; once processes start again the
+    slot's next retry heals it. Retries are every 0.2 s here (the back-off would wait up to 10 s), so the recovery is
+    polled, bounded, and never races a long back-off; the final min-time on the fresh worker has a roomy deadline."""
+    monkeypatch.setattr(workers, "RESPAWN_BACKOFF_S", (0.2,))
+    settings = Settings(solver_workers=1, request_deadline_s=ROOMY_DEADLINE_S)
     with TestClient(create_app(settings), raise_server_exceptions=False) as client:
+        wait_until_warm(client)
         healthy = client.get("/healthz")
         assert healthy.status_code == 200
         assert healthy.json() == {
@@ -163,7 +173,7 @@ def test_healthz_reports_a_degraded_pool_and_its_recovery(monkeypatch):
 
         real_worker = workers._Worker
 
-        def no_more_processes(context):
+        def no_more_processes(*args, **kwargs):  # _Worker(context, niceness)
             raise OSError(24, "Too many open files")
 
         monkeypatch.setattr(workers, "_Worker", no_more_processes)
@@ -172,14 +182,14 @@ def test_healthz_reports_a_degraded_pool_and_its_recovery(monkeypatch):
         import signal
 
         os.kill(victim, signal.SIGKILL)
-        assert wait_until(lambda: pool.status()["down"] == 1, timeout_s=5)
+        assert wait_until(lambda: pool.status()["down"] == 1)
         degraded = client.get("/healthz")
         assert degraded.status_code == 503
         assert degraded.json()["status"] == "degraded"
         assert degraded.json()["solver_workers"]["alive"] == 0 and degraded.json()["solver_workers"]["size"] == 1
 
         monkeypatch.setattr(workers, "_Worker", real_worker)  # processes can be started again: the slot retries
-        assert wait_until(lambda: client.get("/healthz").status_code == 200, timeout_s=15)
+        assert wait_until(lambda: client.get("/healthz").status_code == 200)
         answer = client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling"]})
-        assert answer.status_code == 200
+        assert answer.status_code == 200, answer.text
         assert answer.json()["methods"]["uniform_scaling"]["duration"] == pytest.approx(SEED_003_UNIFORM_S, abs=1e-4)

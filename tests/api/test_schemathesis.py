@@ -13,8 +13,10 @@ from hypothesis import HealthCheck, settings
 from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from api.app import create_app
+from api.settings import Settings
 
-schema = schemathesis.openapi.from_asgi("/openapi.json", create_app())
+# no start-up warm-up: /healthz answers 200 from the first request (during a warm-up it is 503 starting, by design)
+schema = schemathesis.openapi.from_asgi("/openapi.json", create_app(Settings(warm_up=False)))
 
 
 @schema.parametrize()

@@ -113,3 +113,20 @@ def test_a_joint_min_time_body_still_works(client):
     }
     response = client.post("/v1/min-time", json=body)
     assert response.status_code == 200 and response.json()["methods"]["uniform_scaling"]["duration"] == pytest.approx(3.6973, abs=5e-4)
+
+
+def test_a_five_joint_arm_asked_for_a_pose_is_422_suggesting_position(client):
+    from tests.planner.task.test_task_plan import FIVE_JOINT_ARM
+
+    pose = {"orientation": {"quaternion": [1, 0, 0, 0]}}
+    body = {
+        "robot": FIVE_JOINT_ARM,
+        "task_space": "pose",
+        "path": {"type": "line", "start": {"position": [0.5, 0.0, 0.4], **pose}, "goal": {"position": [0.5, 0.2, 0.4], **pose}},
+        "timing": {"duration": 2},
+    }
+    for path in ("/v1/task-plan", "/v1/task-plan/plot"):
+        response = client.post(path, json=body)
+        assert response.status_code == 422, response.text
+        detail = response.json()["detail"][0]
+        assert detail["loc"][-1] == "task_space" and "5 joints cannot follow a 6-D pose" in detail["msg"] and "'position'" in detail["msg"]

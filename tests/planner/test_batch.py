@@ -18,7 +18,7 @@ import pytest
 
 import planner
 import problems
-from planner.batching import SUMMARY_KEYS, ChunkOutput, KindUnavailable, check_request, run_chunk
+from planner.batching import SUMMARY_KEYS, ChunkOutput, IdCheck, KindUnavailable, check_request, run_chunk
 from planner.errors import InvalidProblem, PlannerError
 from planner.min_time import min_time
 from planner.task import task_plan_response
@@ -93,7 +93,7 @@ def invalid_body(rng: np.random.Generator, index: int):
         {"times": [0, 1]},  # no method
         {**good, "positions": [0, "one", 0]},  # not a number
         [1, 2, 3],  # not an object
-        {**good, "id": {"nested": True}},  # an id that is neither a string nor an integer
+        {**good, "positions": [0, 1, 0, 2]},  # one position too many (a bad id refuses the whole batch: see below)
     ]
     return copy.deepcopy(choices[index % len(choices)])
 
@@ -125,8 +125,6 @@ def expected_item(body, identifier, cache: dict) -> dict:
     if not isinstance(body, dict):
         return {"status": "error", "type": "invalid_problem"}
     rest = {key: value for key, value in body.items() if key != "id"}
-    if "id" in body and not isinstance(body["id"], (str, int)):
-        return {"status": "error", "type": "invalid_problem", "loc": ["id"]}
     key = orjson.dumps(rest, option=orjson.OPT_SORT_KEYS)
     if key not in cache:
         cache[key] = reference(rest)
@@ -281,3 +279,38 @@ def test_workers_run_one_blas_thread(client):
     assert len(reported) == 2
     for threads in reported.values():
         assert threads and all(count == 1 for count in threads.values()), threads
+
+
+def test_bad_or_repeated_ids_refuse_a_list_before_anything_runs():
+    """The one id rule (IdCheck, as ``planner batch`` and POST /v1/batch): no cluster is started for a refused list."""
+    spline = {"method": "cubic_spline", "times": [0, 1], "positions": [0, 1]}
+    with pytest.raises(InvalidProblem) as raised:
+        planner.batch([{**spline, "id": "a"}, spline, {**spline, "id": "a"}], client="tcp://127.0.0.1:9")
+    assert raised.value.errors[0]["loc"] == ("bodies", 2, "id") and raised.value.errors[0]["type"] == "duplicate_id"
+    assert "bodies[2] has id 'a', which is also the id of bodies[0]" in raised.value.message
+    with pytest.raises(InvalidProblem, match=r"bodies\[1\] has id 0, which is also the id of bodies\[0\]"):
+        planner.batch([spline, {**spline, "id": 0}], client="tcp://127.0.0.1:9")  # bodies[0] has no id: its id is 0
+    with pytest.raises(InvalidProblem, match="id must be a string or an integer, got dict"):
+        planner.batch([{**spline, "id": {"nested": True}}], client="tcp://127.0.0.1:9")
+    with pytest.raises(InvalidProblem, match="at most 256 characters, got 300"):
+        planner.batch([orjson.dumps({**spline, "id": "x" * 300})], client="tcp://127.0.0.1:9")  # JSON text: the same rule
+
+
+def test_id_check_rule_by_rule():
+    ids = IdCheck(1, lambda number: f"line {number}")
+    assert ids.problem(1, b'{"id": "a"}') is None and ids.problem(2, b"{}") is None and ids.problem(3, b"{not json") is None
+    ids.skip(4)  # a blank line: position 4 is nobody's id
+    assert ids.problem(5, {"id": 4}) is None and ids.problem(6, {"id": "2"}) is None  # "2" is not 2
+    assert "also the id of line 2" in ids.problem(7, {"id": 2})
+    assert "also the id of line 1" in ids.problem(8, '{"id": "a"}')
+    assert ids.problem(9, {"id": 12}) is None
+    assert "its position 12, which is also the id of line 9" in ids.problem(12, {})  # lines 10, 11 skipped by the caller
+    assert ids.problem(13, {"id": 10}) is None  # line 10 was never given: not a default id
+    assert "64-bit integer" in ids.problem(14, {"id": 2**63}) and "got bool" in ids.problem(15, {"id": True})
+
+
+def test_a_lazily_read_input_is_refused_at_its_first_repeated_id(client):
+    spline = {"method": "cubic_spline", "times": [0, 1], "positions": [0, 1]}
+    items = planner.batch(iter([{**spline, "id": "a"}, {**spline, "id": "a"}]), client=client)
+    with pytest.raises(InvalidProblem, match=r"bodies\[1\] has id 'a', which is also the id of bodies\[0\]"):
+        list(items)

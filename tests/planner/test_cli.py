@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import subprocess
 import sys
@@ -139,3 +140,79 @@ def test_peak_verdicts_are_the_responses_limit_check(tmp_path, capsys, over, ver
     (line,) = [line for line in out.splitlines() if line.strip().startswith("velocity") and "limit" in line]
     assert line.endswith(f"limit {limit:.7g}  {verdict}")
     assert check in out
+
+
+QUINTIC_BODY = {"method": "quintic", "times": [0, 2], "start": {"position": 0, "velocity": 0.5}, "goal": {"position": 1}}
+
+
+def test_a_closed_pipe_ends_quietly_with_exit_141():
+    """`planner solve BODY --json | head`: the reader leaves after a few bytes of some 3 MB (far more than a pipe holds, so
+    the writer is still writing when the pipe closes): no traceback, exit 141 (128 + SIGPIPE)."""
+    body = json.dumps({**QUINTIC_BODY, "samples": 20000})
+    process = subprocess.Popen(
+        [sys.executable, "-m", "planner.cli", "solve", "-", "--json"],
+        cwd=REPOSITORY,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    process.stdin.write(body.encode())
+    process.stdin.close()
+    assert process.stdout.read(10) == b'{"method":'
+    process.stdout.close()
+    error = process.stderr.read().decode()
+    assert process.wait(timeout=120) == 141
+    assert "Traceback" not in error and "BrokenPipeError" not in error, error
+
+
+def test_solve_reads_a_body_or_a_problem_file_from_standard_input(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "stdin", io.StringIO(json.dumps(QUINTIC_BODY)))
+    code, out, _ = run(capsys, "solve", "-", "--json")
+    assert code == 0 and json.loads(out)["knots"]["velocity"] == [[0.5], [0.0]]
+    monkeypatch.setattr(sys, "stdin", io.StringIO((REPOSITORY / "problems" / "seed-002-timing-law.json").read_text()))
+    code, out, _ = run(capsys, "solve", "-")
+    assert code == 0 and "Expected values: 8/8 reproduced" in out
+    monkeypatch.setattr(sys, "stdin", io.StringIO("{"))
+    code, _, err = run(capsys, "solve", "-")
+    assert code == 2 and "cannot read standard input" in err
+
+
+@pytest.mark.parametrize("command", ["solve", "min-time"])
+def test_a_task_plan_body_points_to_the_task_plan_command(tmp_path, capsys, command):
+    body = problems.get("seed-002-rpr-task-line")["body"]
+    path = tmp_path / "task.json"
+    path.write_text(json.dumps({k: v for k, v in body.items() if k != "method"}))
+    code, out, err = run(capsys, command, str(path))
+    assert code == 2 and out == ""
+    assert f"`planner task-plan {path}`" in err and "method is required" not in err
+
+
+def test_help_names_the_sources_and_the_exit_codes(capsys):
+    for argv in ([], ["solve"], ["min-time"], ["task-plan"]):
+        with pytest.raises(SystemExit):
+            main([*argv, "--help"])
+        out = " ".join(capsys.readouterr().out.split())  # help text wraps at the terminal's width
+        assert "141" in out and "expected values were not reproduced" in out and "bad input" in out
+        if argv:
+            assert "FILE|NAME|-" in out and "standard input" in out and "worked problem" in out
+        else:
+            assert "Joint-space trajectory planner" not in out and "task-space" in out
+
+
+def test_problems_table_columns_line_up_and_sources_end_at_a_word(capsys):
+    code, out, _ = run(capsys, "problems")
+    lines = out.splitlines()
+    header = lines[0]
+    starts = [header.index(column) for column in ("endpoint", "method", "source", "title")]
+    rows = {p["name"]: p for p in problems.all_problems().values()}
+    assert code == 0 and len(lines) == len(rows) + 1
+    for line in lines[1:]:
+        name = line.split()[0]
+        summary = problems.summary(rows[name])
+        for start, field in zip(starts, ("endpoint", "method", "source", "title")):
+            assert line[start - 2 : start] == "  " and line[start] != " ", (name, field)  # every column starts under its header
+        assert line[starts[0] :].startswith(summary["endpoint"]) and line[starts[1] :].startswith(summary["method"])
+        shown = line[starts[2] : starts[3]].rstrip()
+        source = summary["source"]
+        assert shown == source or (shown.endswith("...") and source.startswith(shown[:-3]) and source[len(shown) - 3] in " ,;:("), shown
+    assert any(p["endpoint"] == "/v1/task-plan" for p in rows.values())

@@ -11,6 +11,7 @@ import csv
 import io
 import math
 import struct
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -216,6 +217,70 @@ def test_every_worked_plan_problem_ends_exactly_at_its_given_positions(name):
         assert bits(knot) == bits(np.asarray(value) * ((1.0 / factor) ** np.arange(3.0))[order])
 
 
+# ---------- position extremes at knots ----------
+
+
+def test_an_extreme_at_a_rest_to_rest_end_is_the_goal_exactly():
+    """The velocity's double root at the end is found some 1.5e-8 s early (9.99999999999996 at 1.99999997): it is the goal."""
+    body = {"method": "quintic", "times": [0, 2], "start": {"position": [0, 5]}, "goal": {"position": [10, -3.7]}, "limits": {"position": [-20, 20]}}
+    extremes = planner.plan(body)["position_extremes"]
+    assert [(e["min"], e["min_time"], e["max"], e["max_time"]) for e in extremes] == [(0.0, 0.0, 10.0, 2.0), (-3.7, 2.0, 5.0, 0.0)]
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+@pytest.mark.parametrize("name", ["quintic", "four_three_four", "cubic_spline_clamped", "via_points_5", "trapezoidal", "double_s"])
+def test_position_extremes_never_fall_short_of_a_knot_and_carry_it_exactly(seed, name):
+    rng = np.random.default_rng(300 + seed)
+    profile = {"positions": [awkward(rng, 2, 2), awkward(rng, 2, 2)], "limits": {"velocity": 1.1, "acceleration": 2.3, "jerk": 9.1}}
+    bodies = {**family_bodies(seed), "trapezoidal": {"method": "trapezoidal", **profile}, "double_s": {"method": "double_s", **profile}}
+    body = {**bodies[name], "limits": {**bodies[name].get("limits", {}), "position": [-1e3, 1e3]}}
+    response = planner.plan(body)
+    breaks = response["breaks"]
+    knots = np.array(response["knots"]["position"])
+    for extreme in response["position_extremes"]:
+        j = extreme["joint"]
+        assert extreme["max"] >= knots[:, j].max() and extreme["min"] <= knots[:, j].min()
+        for side in ("min", "max"):
+            if extreme[f"{side}_time"] in breaks:  # at a knot: the knot's own value
+                assert extreme[side] == knots[breaks.index(extreme[f"{side}_time"]), j]
+            else:  # inside a segment: not a rounding step away from a knot
+                nearest = min(breaks, key=lambda b: abs(b - extreme[f"{side}_time"]))
+                assert abs(nearest - extreme[f"{side}_time"]) > 1e-6 or abs(extreme[side] - knots[breaks.index(nearest), j]) > 1e-9
+
+
+def test_a_peak_at_a_given_boundary_velocity_is_that_velocity_exactly():
+    """The polynomial gives 1.6236628999999998 at the start for the given 1.6236629: the peak is the body's value."""
+    body = {
+        "method": "quintic",
+        "times": [0.3, 2.8693],
+        "start": {"position": 0, "velocity": 1.6236629, "acceleration": -0.1533471},
+        "goal": {"position": -0.01816, "velocity": -0.1},
+    }
+    peak = planner.plan(body)["peaks"]["velocity"][0]
+    assert (peak["value"], peak["time"]) == (1.6236629, 0.3)
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+@pytest.mark.parametrize("name", ["quintic", "four_three_four", "cubic_spline_clamped", "via_points_5"])
+@pytest.mark.parametrize("scaling", ["report", "apply"])
+def test_velocity_and_acceleration_peaks_at_the_ends_are_the_end_states(seed, name, scaling):
+    """At the ends the knot states are the body's values (or the family's rest): a peak there is that value, at that
+    instant. Interior knot states are evaluations like the peaks' own (left or right segment), equal to rounding."""
+    body = {**family_bodies(seed)[name], "limits": {"velocity": 1e3, "acceleration": 1e4}, "time_scaling": scaling}
+    response = planner.plan(body)
+    breaks = response["breaks"]
+    for quantity in ("velocity", "acceleration"):
+        knots = np.array(response["knots"][quantity])
+        for peak in response["peaks"][quantity]:
+            j, value, at = peak["joint"], peak["value"], peak["time"]
+            assert abs(value) >= np.abs(knots[[0, -1], j]).max()
+            for end in (0, -1):
+                if abs(at - breaks[end]) <= 1e-6 * (breaks[-1] - breaks[0]):
+                    assert (value, at) == (knots[end, j], breaks[end]) or abs(value - knots[end, j]) > 1e-9 * abs(value)
+            if at in breaks[1:-1]:
+                assert value == pytest.approx(knots[breaks.index(at), j], rel=1e-12)
+
+
 # ---------- whole control periods ----------
 
 
@@ -242,12 +307,68 @@ def test_up_to_period_makes_every_step_exactly_one_period(seed, period):
     rounding = response["duration_rounding"]
     assert rounding["periods"] == periods and times.size == periods + 1
     assert steps_within(times, period, 1e-12)
-    assert times[-1] == response["breaks"][-1] == period * periods == rounding["duration"]
+    assert times[-1] == response["breaks"][-1] == float(Fraction(repr(period)) * periods) == rounding["duration"]  # the decimal, rounded once
     assert rounding["factor"] == pytest.approx(periods * period / duration, rel=1e-15) and rounding["factor"] >= 1
     assert rounding["unrounded_duration"] == duration
     without = planner.plan({**body, "duration_rounding": "none"})
     assert not steps_within(np.array(without["samples"]["time"]), period, 1e-9)  # the last step was irregular
     assert bits(response["samples"]["position"][-1]) == bits(body["goal"]["position"])  # ends still exact
+
+
+def exact_decimal_instants(t0: float, step: Fraction, count: int) -> list[float]:
+    """The reference of the README's rule: t0 + k step on the shortest decimals, exact (Fraction), rounded once to a float."""
+    return [float(Fraction(repr(t0)) + k * step) for k in range(count)]
+
+
+@pytest.mark.parametrize(
+    ("t0", "period", "duration"), [(0, 0.3, 1.5), (1.1, 0.1, 1.0), (-0.7, 0.01, 1.37), (0.123, 0.0013, 0.9), (2.5, 0.004, 3.316)]
+)
+def test_sample_period_instants_are_the_exact_decimals_rounded_once(t0, period, duration):
+    end = float(Fraction(repr(t0)) + Fraction(repr(duration)))
+    body = {"method": "quintic", "times": [t0, end], "start": {"position": 0}, "goal": {"position": 10}, "sample_period": period}
+    times = planner.plan(body)["samples"]["time"]
+    steps = math.floor(duration / period * (1 + 1e-12))
+    expected = exact_decimal_instants(t0, Fraction(repr(period)), steps + 1)
+    assert times[: steps + 1] == expected
+    assert times[-1] == end
+    if (t0, period) == (0, 0.3):
+        assert times[3] == 0.9 and 3 * 0.3 == 0.8999999999999999  # the float product would not be
+
+
+@pytest.mark.parametrize(("t0", "end", "count"), [(0, 1, 11), (1.1, 2.1, 11), (0.25, 2.75, 101), (-3, 4.2, 37)])
+def test_evenly_spaced_instants_are_the_exact_rationals_rounded_once(t0, end, count):
+    body = {"method": "quintic", "times": [t0, end], "start": {"position": 0}, "goal": {"position": 10}, "samples": count}
+    times = planner.plan(body)["samples"]["time"]
+    step = (Fraction(repr(float(end))) - Fraction(repr(float(t0)))) / (count - 1)
+    assert times == exact_decimal_instants(float(t0), step, count)
+    if (t0, end) == (0, 1):
+        assert times[3] == 0.3 and times[7] == 0.7
+
+
+@pytest.mark.parametrize("seed", RNG_SEEDS)
+def test_instant_grids_are_the_exact_decimals_on_random_short_decimals(seed):
+    """planner.sampling's two grids against Fraction arithmetic, for decimals of 1 to 7 places (numpy floats too)."""
+    from planner.sampling import even_instants, period_instant, period_instants
+
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        t0 = round(float(rng.uniform(-50, 50)), int(rng.integers(0, 5)))
+        period = round(float(rng.uniform(1e-3, 0.5)), int(rng.integers(3, 8))) or 0.001
+        count = int(rng.integers(2, 200))
+        grid = period_instants(np.float64(t0), period, count).tolist()
+        assert grid == exact_decimal_instants(t0, Fraction(repr(period)), count)
+        assert grid[-1] == period_instant(t0, period, count - 1)
+        end = round(t0 + float(rng.uniform(0.1, 20)), int(rng.integers(0, 5)))
+        step = (Fraction(repr(end)) - Fraction(repr(t0))) / (count - 1)
+        assert even_instants(t0, np.float64(end), count).tolist() == exact_decimal_instants(t0, step, count)
+
+
+def test_instants_of_long_decimals_keep_the_float_formula():
+    """A computed end of 17 digits has no short decimal: the instants are t0 + k dt in floats, as before."""
+    end = 1.7000000000000002
+    body = {"method": "quintic", "times": [0, end], "start": {"position": 0}, "goal": {"position": 1}, "samples": 5}
+    times = planner.plan(body)["samples"]["time"]
+    assert times == [*(np.arange(4.0) * (end / 4)).tolist(), end]
 
 
 def test_a_duration_already_whole_is_kept_with_factor_one():
@@ -390,6 +511,39 @@ def test_csv_holds_the_json_samples_bit_for_bit(seed):
     assert bits(table[:, 0]) == bits(samples["time"])
     for k, quantity in enumerate(("position", "velocity", "acceleration")):
         assert bits(table[:, 1 + k :: 3]) == bits(samples[quantity])
+
+
+FORMULA_NAMES = ["=cmd|' /C calc'!A0", "+SUM(1)", "-2+3", "@SUM(1)", "\uff1dcmd", "'quoted"]
+
+
+def test_csv_header_cells_a_spreadsheet_would_run_start_with_an_apostrophe():
+    """OWASP's CSV-injection rule: a cell starting with = + - @ (or their full-width forms) is escaped with a leading '; a name
+    already starting with ' gets one more, so the escaped cells stay distinct from the names."""
+    samples = {"time": [0.0], "position": [[0.0] * 7], "velocity": [[0.0] * 7], "acceleration": [[0.0] * 7]}
+    header, _ = parse_csv(contract.csv_text(samples, [*FORMULA_NAMES, "plain"]))
+    cells = header[1::3]
+    assert cells == [f"'{name} position" for name in FORMULA_NAMES] + ["plain position"]
+    assert len(set(header)) == len(header)
+
+
+@pytest.mark.parametrize("name", ["a\tb", "tab\t", "nul\x00", "line\u2028", "para\u2029", "cr\r", "lf\n", "\u202eevil", "zero\u200bwidth"])
+def test_joint_names_with_control_characters_are_refused_naming_the_character(name):
+    body = {**family_bodies(0)["quintic"], "joint_names": [name, "elbow"]}
+    with pytest.raises(planner.InvalidProblem) as refused:
+        planner.plan(body)
+    error = refused.value.errors[0]
+    assert error["loc"][-1] == "joint_names" and error["type"] == "joint_name_character"
+    bad = next(c for c in name if not c.isalnum())
+    assert f"U+{ord(bad):04X}" in error["msg"] and "joint_names[0]" in error["msg"] and "printable" in error["msg"]
+
+
+def test_repeated_joint_names_are_refused_naming_both_places():
+    body = {**family_bodies(0)["quintic"], "joint_names": ["arm", "arm"]}
+    with pytest.raises(planner.InvalidProblem) as refused:
+        planner.plan(body)
+    error = refused.value.errors[0]
+    assert error["type"] == "joint_name_repeated" and "joint_names[1] 'arm' repeats joint_names[0]" in error["msg"]
+    assert planner.plan({**body, "joint_names": ["arm", "Arm"], "samples": 2})["dof"] == 2  # names are case-sensitive, as ROS's
 
 
 def test_rounding_notes_the_boundary_velocity_it_divides():

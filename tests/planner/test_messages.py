@@ -113,3 +113,60 @@ def test_library_messages_are_bounded_for_a_huge_key():
     error = _error({**SPLINE, "k" * 10**6: 1})
     assert len(error.message) < 2_000 and "(1000000 characters, truncated)" in error.message
     json.dumps(error.errors)  # plain JSON types
+
+
+QUINTIC = {"method": "quintic", "times": [0, 2], "start": {"position": 0}, "goal": {"position": 90}}
+
+
+@pytest.mark.parametrize(
+    "body, loc, message",
+    [
+        pytest.param(
+            {**QUINTIC, "start": [0]},
+            ("quintic", "start"),
+            'start is a state, a JSON object {"position": ..., "velocity": ..., "acceleration": ...} '
+            '(position required; velocity, acceleration optional), not a JSON array; e.g. "start": {"position": [0]}',
+            id="state_as_a_list",
+        ),
+        pytest.param(
+            {**QUINTIC, "goal": "home"},
+            ("quintic", "goal"),
+            'goal is a state, a JSON object {"position": ..., "velocity": ..., "acceleration": ...} '
+            "(position required; velocity, acceleration optional), not a string",
+            id="state_as_a_string",
+        ),
+        pytest.param(
+            {**QUINTIC, "limits": 250},
+            ("quintic", "limits"),
+            'limits is a JSON object {"velocity": ..., "acceleration": ..., "jerk": ..., "position": ...} (each optional), not a number',
+            id="limits_as_a_number",
+        ),
+        pytest.param(
+            {**QUINTIC, "limits": {"velocity": "90 deg/s"}},
+            ("quintic", "limits", "velocity", "number"),
+            "limits.velocity is a positive number in the body's units (units/s, units being the positions': 90 for 90 deg/s with "
+            "positions in degrees), or a list of one such number per joint; not '90 deg/s'",
+            id="limit_with_a_unit",
+        ),
+        pytest.param(
+            {**SPLINE, "limits": {"acceleration": [1, "2 rad/s^2"]}},
+            ("cubic_spline", "limits", "acceleration", "list", 1),
+            "limits.acceleration is a positive number in the body's units (units/s^2, units being the positions': 360 for 360 deg/s^2 "
+            "with positions in degrees), or a list of one such number per joint; not '2 rad/s^2'",
+            id="limit_list_with_a_unit",
+        ),
+    ],
+)
+def test_shape_errors_say_what_the_field_is_and_show_it(body, loc, message):
+    """Issue 23: pydantic's "Input should be a valid dictionary or object to extract fields from" and "Input should be a
+    valid number" (under a loc ending in its union tag) become the field's shape, its units and an example."""
+    error = _error(body)
+    assert [(tuple(e["loc"]), e["msg"]) for e in error.errors] == [(loc, message)]
+
+
+def test_the_suggested_state_is_a_valid_state():
+    """The example the message gives for "start": [0] is accepted as written."""
+    (entry,) = _error({**QUINTIC, "start": [0]}).errors
+    suggestion = json.loads("{" + entry["msg"].rpartition("e.g. ")[2] + "}")
+    answer = planner.plan({**QUINTIC, "goal": {"position": [90]}, **suggestion})
+    assert answer["knots"]["position"][0] == [0.0]

@@ -328,7 +328,7 @@ def test_a_parsed_problem_with_a_robot_pickles_and_dh_robots_work():
     problem = parse_problem({**PANDA, "robot": "panda"})
     copy = pickle.loads(pickle.dumps(problem))
     assert copy.robot == "panda" and copy.limit_sources == problem.limit_sources
-    assert planner.solve(copy).robot is planner.solve(problem).robot  # cached by catalogue name
+    assert planner.solve(copy).robot.model is planner.solve(problem).robot.model  # cached by catalogue name (each with its own workspace)
     dh = {"dh": {"convention": "standard", "joints": [{"type": "revolute", "a": 1, "position": [-1, 1]}, {"type": "prismatic", "velocity": 1}]}}
     plan = planner.solve({"method": "via_points", "times": [0, 1], "positions": [[0, 0], [1.5, 1]], "robot": dh})
     assert plan.robot.dof == 2

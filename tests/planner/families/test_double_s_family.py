@@ -93,8 +93,8 @@ def test_a_joint_that_does_not_move_holds_still():
     plan = planner.double_s([[0, 0.5], [1, 0.5]], limits={"velocity": 1, "acceleration": 2, "jerk": 10})
     assert plan.duration == pytest.approx(1.7, rel=1e-12)  # 1/V + V/A + A/J for joint 0
     np.testing.assert_array_equal(plan.trajectory(np.linspace(0, plan.duration, 11))[:, 1], 0.5)
-    with pytest.raises(InvalidProblem, match="give a duration"):
-        planner.double_s([0.5, 0.5], limits={"velocity": 1, "acceleration": 2, "jerk": 10})
+    standstill = planner.double_s([0.5, 0.5], limits={"velocity": 1, "acceleration": 2, "jerk": 10})  # Ruckig's answer: 0 s
+    assert standstill.duration == 0.0 and standstill.trajectory(0.0).tolist() == [0.5] and standstill.peaks["velocity"][0][0] == 0.0
     still = planner.double_s([0.5, 0.5], duration=2.0, limits={"velocity": 1, "acceleration": 2, "jerk": 10})
     assert still.duration == 2.0 and still.peaks["velocity"][0][0] == 0.0
 

@@ -175,8 +175,8 @@ def test_bad_bodies_are_refused_naming_the_rule():
         planner.trapezoidal([0, 1], start_velocity=2, limits={"velocity": 1, "acceleration": 1})
     with pytest.raises(InvalidProblem, match="end velocity"):
         planner.trapezoidal([[0, 0], [1, 0.1]], end_velocity=[0.5, 0.1], limits={"velocity": 1, "acceleration": 1}, synchronization="none")
-    with pytest.raises(InvalidProblem, match="give a duration"):
-        planner.trapezoidal([[1, 2], [1, 2]], limits={"velocity": 1, "acceleration": 1})
+    standstill = planner.trapezoidal([[1, 2], [1, 2]], limits={"velocity": 1, "acceleration": 1})  # not refused: 0 s, as Ruckig
+    assert standstill.duration == 0.0 and standstill.trajectory(0.0).tolist() == [1.0, 2.0]
 
 
 def test_through_vias_the_joints_stop_at_every_via():

@@ -15,7 +15,7 @@ import planner
 from planner.min_time import duration_nlp, min_time, parse_min_time
 from planner.min_time.method import MethodContext
 from planner.min_time.normalization import Normalization
-from planner.min_time.optimized_durations import METHOD, _polish, replan
+from planner.min_time.optimized_durations import METHOD, Budget, _polish, replan
 from planner.min_time.uniform import segment_factors
 from planner.plan import solve
 from tests.seeds import SEED_000_LIMITED, SEED_001, SEED_004_LIMITED
@@ -112,7 +112,7 @@ def test_the_nlp_is_at_least_as_good_as_nelder_mead_on_the_durations():
         def feasible(candidate, normalization=normalization):
             return normalization.limit_ratio(normalization.motion(candidate)) <= 1 + 1e-9
 
-        polished = _polish(request, trajectory.start_time, factors, feasible, np.diff(scaled.breaks), time.perf_counter() + 60, 4000)
+        polished = _polish(request, trajectory.start_time, factors, feasible, np.diff(scaled.breaks), Budget(time.perf_counter() + 60), 4000)
         assert polished is not None
         entry = run(body)["optimized_durations"]
         assert entry["duration"] <= polished[0].sum() * (1 + 1e-6)

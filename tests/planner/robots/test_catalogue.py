@@ -55,7 +55,9 @@ def test_every_entry_loads_with_the_limits_of_its_file(path):
                 assert values[j] == row[quantity]
             else:
                 assert values is None or values[j] == math.inf
-    assert robot_from_spec(entry["name"]) is robot and robot_from_spec({"name": entry["name"]}) is robot
+    # the catalogue's one model, each call with its own Pinocchio workspace (threads never share one)
+    by_name, by_spec = robot_from_spec(entry["name"]), robot_from_spec({"name": entry["name"]})
+    assert by_name.model is robot.model and by_spec.model is robot.model and len({id(robot.data), id(by_name.data), id(by_spec.data)}) == 3
 
 
 def test_panda_has_the_published_limits():
@@ -204,7 +206,12 @@ def test_a_urdf_robot_takes_its_limits_and_tip():
         (TWO_LINK_URDF, "gripper", "'gripper' is not a frame of the URDF; its frames are", ("robot", "tip")),
         (TWO_LINK_URDF, "base", "is not moved by any joint", ("robot", "tip")),
         (TWO_LINK_URDF.replace('type="revolute"', 'type="continuous"', 1), "hand", "continuous", ("robot", "urdf")),
-        (TWO_LINK_URDF.replace('<child link="upper"/>', '<child link="nowhere"/>'), "hand", "not a URDF Pinocchio can read", ("robot", "urdf")),
+        (
+            TWO_LINK_URDF.replace('<child link="upper"/>', '<child link="nowhere"/>'),
+            "hand",
+            "names child link 'nowhere', which is not a link of the URDF",
+            ("robot", "urdf"),
+        ),
     ],
 )
 def test_bad_urdf_is_a_typed_error(urdf, tip, words, loc):

@@ -213,3 +213,48 @@ def test_the_sample_and_urdf_caps_are_enforced(monkeypatch):
     with pytest.raises(InvalidProblem) as caught:
         robot_from_spec({"urdf": "<robot>" + " " * schema.MAX_URDF_CHARS + "</robot>", "tip": "a"})
     assert caught.value.errors[0]["loc"] == ("robot", "urdf") and f"at most {schema.MAX_URDF_CHARS} characters" in caught.value.message
+
+
+def test_a_jump_below_the_absolute_threshold_is_still_reported_against_the_task_motion():
+    """rpr-planar (q2 >= 0) with its wrist point crossing the base between two samples: q1 and q3 must turn by pi there.
+    With branch_jump_threshold 10 rad only the velocity test can see it: the step (4.44 rad) against the step the task
+    motion explains (J^+ dr, 0.07 rad at both ends)."""
+    robot = catalogue_robot("rpr-planar")
+    s = np.linspace(0, 1, 20)  # the wrist from (-0.5, -0.5) to (0.5, 0.5), through the origin between samples 9 and 10
+    targets = [[1.0 - 0.5 + v, -0.5 + v, 0.0] for v in s]
+    times = np.linspace(0, 1.9, 20)
+    start = [-math.pi / 4, math.sqrt(0.5), math.pi / 4]
+    path = inverse_kinematics_along(robot, targets, "planar", start, 10.0, times=times)
+    assert path.task_errors.max() <= 1e-9 and path.q[:, 1].min() >= 0
+    assert len(path.branch_switches) == 1
+    switch = path.branch_switches[0]
+    assert switch.index == 10 and switch.time == pytest.approx(1.0) and switch.joint in (0, 2)
+    assert switch.jump == pytest.approx(math.pi, abs=1e-9) and switch.reason == "not explained by the task motion"
+    assert switch.step == pytest.approx(np.linalg.norm(path.q[10] - path.q[9])) and switch.step > 10 * switch.explained
+    assert max(np.linalg.norm(path.q[i] - path.q[i - 1]) for i in range(1, 20) if i != 10) < 0.2  # the other steps are smooth
+
+
+def test_a_redundant_arm_keeps_away_from_its_limits_in_the_null_space():
+    """Panda (7 joints for a 6-d pose), the task tests' line near a limit: the self-motion is the gradient projection of Siciliano's
+    joint-range criterion, so joint 1 (at its bound at t = 1.72 s before, then a 0.585 rad jump) stays 1.3 rad inside;
+    with the gain 0 the path is the pseudo-inverse one. Both continuous: no step above twice the task-induced one."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    robot = catalogue_robot("panda")
+    count = 201
+    tau = np.linspace(0, 1, count)
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+    start, goal = np.array([0.4522, -0.3264, 0.5868]), np.array([0.2401, -0.242, 0.4128])
+    rotations = Slerp([0, 1], Rotation.from_quat([[0.8266, 0.2134, 0.2397, -0.4623], [0.9443, 0.182, -0.0636, -0.2668]]))(s)
+    targets = np.repeat(np.eye(4)[None], count, axis=0)
+    targets[:, :3, :3], targets[:, :3, 3] = rotations.as_matrix(), start + np.outer(s, goal - start)
+    q0 = [-1.6888, 0.2717, 1.0188, -1.5474, 0.7852, 1.2487, -1.0482]
+    lower, upper = robot.position_limits[:, 0], robot.position_limits[:, 1]
+    margins = {}
+    for gain in (None, 0.0):
+        path = inverse_kinematics_along(robot, targets, "pose", q0, times=2 * tau, joint_limit_gain=gain)
+        assert path.task_errors.max() <= 1e-9 and not path.branch_switches
+        assert np.abs(np.diff(path.q, axis=0)).max() < 0.01  # 201 samples of a 2 s line: no jump
+        margins[gain] = np.minimum(path.q - lower, upper - path.q).min(axis=0)
+    assert margins[None][1] > 1.2 and margins[None].min() > 0.55
+    assert margins[None][1] > margins[0.0][1] + 0.1  # the push: joint 1 further from its bound than the pseudo-inverse path keeps it

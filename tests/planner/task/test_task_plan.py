@@ -351,3 +351,157 @@ def test_without_an_initial_configuration_the_first_pose_is_still_found(robot):
     assert checked == 11
     lower, upper = model.position_limits[:, 0], model.position_limits[:, 1]
     assert np.all(plan.joints.position >= lower - 1e-12) and np.all(plan.joints.position <= upper + 1e-12)
+
+
+PANDA_LINE_NEAR_A_LIMIT = {
+    "robot": "panda",
+    "task_space": "pose",
+    "path": {
+        "type": "line",
+        "start": {"position": [0.4522, -0.3264, 0.5868], "orientation": {"quaternion": [0.8266, 0.2134, 0.2397, -0.4623]}},
+        "goal": {"position": [0.2401, -0.242, 0.4128], "orientation": {"quaternion": [0.9443, 0.182, -0.0636, -0.2668]}},
+    },
+    "timing": {"duration": 2},
+    "initial_configuration": [-1.6888, 0.2717, 1.0188, -1.5474, 0.7852, 1.2487, -1.0482],
+}
+"""A Panda line on which joint 1 used to reach its bound at t = 1.72 s, then jump 0.585 rad (0.36 at 401 samples), unreported."""
+
+
+def _limit_margins(robot, q):
+    lower, upper = robot.position_limits[:, 0], robot.position_limits[:, 1]
+    return np.minimum(q - lower, upper - q).min(axis=0)
+
+
+@pytest.mark.parametrize("samples", [101, 401])
+def test_a_redundant_arm_follows_a_line_inside_its_limits_without_a_jump(samples):
+    plan = task_plan({**PANDA_LINE_NEAR_A_LIMIT, "samples": samples})
+    robot = catalogue_robot("panda")
+    q, velocity, times = plan.joints.position, plan.joints.velocity, plan.times
+    assert plan.ik.branch_switches == [] and plan.ik_notes == []
+    assert _limit_margins(robot, q).min() > 0.55 and _limit_margins(robot, q)[1] > 1.2  # was 2e-8: joint 1 on its bound
+    assert plan.limits_check["satisfied"] is True  # was 21 violations, velocities 17.8x the limit
+    assert (np.abs(velocity) / robot.velocity_limits).max() < 0.5
+    # every returned step is what the velocities at its ends explain (trapezoid rule within 2x), no jump
+    steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    speeds = np.linalg.norm(velocity, axis=1)
+    assert np.all(steps <= 2 * np.maximum(speeds[1:], speeds[:-1]) * np.diff(times) + 1e-6)
+    assert plan.task_error()["position"] <= 1e-9 and plan.task_error()["orientation"] <= 1e-9
+
+
+def test_a_redundant_arm_joint_spline_knots_come_from_a_path_inside_its_limits():
+    plan = task_plan({**PANDA_LINE_NEAR_A_LIMIT, "mapping": "joint_spline", "samples": 101})
+    robot = catalogue_robot("panda")
+    assert plan.ik.branch_switches == [] and plan.ik_notes == []
+    assert _limit_margins(robot, plan.ik.q).min() > 0.55  # the IK path the knots are taken from (was on joint 1's bound)
+    assert np.abs(np.diff(plan.ik.q, axis=0)).max() < 0.02  # 201 instants of a 2 s line: no jump (was 0.36 rad)
+    np.testing.assert_allclose(plan.joint_plan.trajectory(np.array([2.0]), 0)[0], plan.ik.q[-1], atol=1e-12)
+    assert plan.limits_check["satisfied"] is True
+
+
+def test_a_jump_the_task_motion_does_not_explain_is_reported_with_its_instant():
+    # the RP robot with q2 >= 0 through its base, with branch_jump 10 rad: only the velocity test sees q1 turn by pi
+    a = math.sqrt(0.5)
+    body = {
+        "robot": "rp-planar",
+        "task_space": "position",
+        "path": {"type": "line", "start": [-a, -a, 0], "goal": [a, a, 0]},
+        "timing": {"duration": 3},
+        "limits": {"position": [[-10, 10], [0, 10]]},
+        "samples": 100,
+        "ik": {"branch_jump": 10},
+    }
+    plan = task_plan(body)
+    (switch,) = plan.ik.branch_switches
+    assert switch.joint == 0 and switch.jump == pytest.approx(math.pi, abs=1e-6) and switch.reason == "not explained by the task motion"
+    assert 1.4 < switch.time < 1.6 and switch.step > 10 * switch.explained
+    assert plan.ik_times[switch.index - 1] <= 1.5 <= plan.ik_times[switch.index]  # the tip crosses the base at t = 1.5 s
+    answer = plan.response()["ik"]
+    assert answer["branch_switches"][0]["reason"] == "not explained by the task motion" and "jumps 1 time(s)" in answer["notes"][0]
+
+
+FIVE_JOINT_ARM = {
+    "dh": {
+        "joints": [
+            {"type": "revolute", "d": 0.3, "alpha": math.pi / 2, "position": [-3, 3]},
+            {"type": "revolute", "a": 0.4, "position": [-3, 3]},
+            {"type": "revolute", "a": 0.35, "position": [-3, 3]},
+            {"type": "revolute", "alpha": math.pi / 2, "position": [-3, 3]},
+            {"type": "revolute", "d": 0.1, "position": [-3, 3]},
+        ]
+    }
+}
+
+
+def test_an_arm_with_fewer_joints_than_the_task_gets_a_422_saying_so():
+    """A 5-joint arm cannot follow a 6-D pose path; the answer says so and suggests position."""
+    pose = {"orientation": {"quaternion": [1, 0, 0, 0]}}
+    body = {
+        "robot": FIVE_JOINT_ARM,
+        "task_space": "pose",
+        "path": {"type": "line", "start": {"position": [0.5, 0.0, 0.4], **pose}, "goal": {"position": [0.5, 0.2, 0.4], **pose}},
+        "timing": {"duration": 2},
+    }
+    for extra in ({}, {"initial_configuration": [0.1, 0.2, 0.3, 0.4, 0.5]}):
+        with pytest.raises(InvalidProblem) as raised:
+            task_plan({**body, **extra})
+        assert raised.value.errors[0]["loc"] == ("task_space",)
+        assert "5 joints cannot follow a 6-D pose" in raised.value.message and "use task_space 'position'" in raised.value.message
+    robot = planner.robots.robot_from_spec(FIVE_JOINT_ARM)  # and the suggestion works: position paths of the arm's own tip
+    q0 = np.array([0.2, 0.6, -0.9, 0.4, 0.0])
+    start = robot.forward(q0)[:3, 3]
+    moved = task_plan(
+        {
+            **body,
+            "task_space": "position",
+            "path": {"type": "line", "start": start.tolist(), "goal": (start + [0, 0.05, 0]).tolist()},
+            "initial_configuration": q0.tolist(),
+        }
+    )
+    assert moved.task_error()["position"] <= 1e-9
+
+
+def test_planar_on_a_two_joint_planar_robot_suggests_planar_position_which_plans():
+    from tests.planner.robots.test_catalogue import TWO_LINK_URDF
+
+    robot_spec = {"urdf": TWO_LINK_URDF, "tip": "hand"}
+    body = {
+        "robot": robot_spec,
+        "task_space": "planar",
+        "path": {"type": "line", "start": [0.5, 0.2, 0.3], "goal": [0.4, 0.3, 0.5]},
+        "timing": {"duration": 2},
+    }
+    with pytest.raises(InvalidProblem) as raised:
+        task_plan(body)
+    assert raised.value.errors[0]["loc"] == ("task_space",)
+    assert "2 joints cannot follow (x, y, phi)" in raised.value.message and "'planar_position'" in raised.value.message
+    plan = task_plan({**body, "task_space": "planar_position", "path": {"type": "line", "start": [0.5, 0.2], "goal": {"position": [0.4, 0.3]}}})
+    robot = planner.robots.robot_from_spec(robot_spec)
+    for k in (0, plan.times.size // 2, plan.times.size - 1):  # the tip at the line's point, by forward kinematics
+        s = 10 * (plan.times[k] / 2) ** 3 - 15 * (plan.times[k] / 2) ** 4 + 6 * (plan.times[k] / 2) ** 5
+        np.testing.assert_allclose(robot.forward(plan.joints.position[k])[:2, 3], [0.5 - 0.1 * s, 0.2 + 0.1 * s], atol=1e-9)
+    answer = plan.response()
+    assert answer["task_space"] == "planar_position" and plan.task == "planar_position"
+    with pytest.raises(InvalidProblem, match="z = 0"):  # a z off the robot's plane is refused, as for position
+        task_plan({**body, "task_space": "planar_position", "path": {"type": "line", "start": [0.5, 0.2, 0.1], "goal": [0.4, 0.3]}})
+    with pytest.raises(InvalidProblem) as raised:
+        task_plan({**body, "robot": "panda", "task_space": "planar_position", "path": {"type": "line", "start": [0.5, 0.2], "goal": [0.4, 0.3]}})
+    assert raised.value.errors[0]["loc"] == ("task_space",) and "use 'position'" in raised.value.message
+
+
+def test_a_path_in_millimetres_is_told_how_far_out_of_reach_it_is():
+    body = {
+        "robot": "ur5e",
+        "task_space": "position",
+        "path": {"type": "line", "start": [500, 100, 300], "goal": [400, 200, 300]},
+        "timing": {"duration": 2},
+    }
+    with pytest.raises(Unreachable) as raised:
+        task_plan(body)
+    error = raised.value.errors[0]
+    # the arm stretched towards the target: the gap is the target's distance (591.6 m) less the reach (about 1 m)
+    assert 591.6 - 1.5 < error["residual"] < 591.6
+    assert f"{error['residual']:.3g} m away from anything the tip reaches" in error["msg"] and "millimetres" in error["msg"]
+    near = {**body, "path": {"type": "line", "start": [0.5, 0.1, 0.3], "goal": [1.5, 0.1, 0.3]}}
+    with pytest.raises(Unreachable) as raised:  # just out of reach: no units hint
+        task_plan(near)
+    assert "m from the target's position" in raised.value.message and "millimetres" not in raised.value.message
