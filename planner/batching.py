@@ -647,16 +647,20 @@ SPLIT_PIECES = 4
 """Pieces a chunk that kills its workers is split into (each run again; the one that kills them is split again)."""
 
 
-def split_chunk(chunk: list) -> list[list]:
-    """``chunk`` cut into min(len, SPLIT_PIECES) consecutive pieces of nearly equal size."""
-    count = min(len(chunk), SPLIT_PIECES)
-    size, extra = divmod(len(chunk), count)
+def consecutive_pieces(items: list, count: int) -> list[list]:
+    """``items`` cut into ``count`` (0 < count <= len) consecutive pieces of nearly equal size, the longer ones first."""
+    size, extra = divmod(len(items), count)
     pieces, start = [], 0
     for number in range(count):
         end = start + size + (number < extra)
-        pieces.append(chunk[start:end])
+        pieces.append(items[start:end])
         start = end
     return pieces
+
+
+def split_chunk(chunk: list) -> list[list]:
+    """``chunk`` cut into min(len, SPLIT_PIECES) consecutive pieces of nearly equal size."""
+    return consecutive_pieces(chunk, min(len(chunk), SPLIT_PIECES))
 
 
 def died_output(item: tuple[Any, Any], error: BaseException) -> ChunkOutput:

@@ -52,7 +52,7 @@ from api.deps import PoolDep, SettingsDep, WorkerRunDep
 from api.schemas import SEED_SPLINE, ErrorResponse
 from api.workers import ARRIVAL_KEY, RequestCancelled, RequestDeadlineExceeded, budget_margin_s
 from planner import InvalidProblem, PlannerError, SolverTimeout
-from planner.batching import ChunkOutput, IdCheck, error_json
+from planner.batching import ChunkOutput, IdCheck, consecutive_pieces, error_json
 from planner.errors import InputCrashedSolver
 from planner.messages import bounded_text
 
@@ -259,15 +259,7 @@ def check_batch(body: BatchRequest, settings) -> None:
 def chunks_of(items: list, workers_count: int) -> list[list]:
     """``items`` cut into min(n, max(CHUNKS_PER_WORKER x workers, ceil(n / MAX_CHUNK_ITEMS))) chunks of nearly equal size."""
     count = min(len(items), max(CHUNKS_PER_WORKER * workers_count, -(-len(items) // MAX_CHUNK_ITEMS)))
-    if count == 0:
-        return []
-    size, extra = divmod(len(items), count)
-    chunks, start = [], 0
-    for number in range(count):
-        end = start + size + (number < extra)
-        chunks.append(items[start:end])
-        start = end
-    return chunks
+    return consecutive_pieces(items, count) if count else []
 
 
 def not_run_lines(chunk: list[tuple[int, Any]], reason: str) -> bytes:

@@ -116,15 +116,9 @@ def test_a_joint_min_time_body_still_works(client):
 
 
 def test_a_five_joint_arm_asked_for_a_pose_is_422_suggesting_position(client):
-    from tests.planner.task.test_task_plan import FIVE_JOINT_ARM
+    from tests.planner.task.test_task_plan import FIVE_JOINT_POSE_LINE
 
-    pose = {"orientation": {"quaternion": [1, 0, 0, 0]}}
-    body = {
-        "robot": FIVE_JOINT_ARM,
-        "task_space": "pose",
-        "path": {"type": "line", "start": {"position": [0.5, 0.0, 0.4], **pose}, "goal": {"position": [0.5, 0.2, 0.4], **pose}},
-        "timing": {"duration": 2},
-    }
+    body = FIVE_JOINT_POSE_LINE
     for path in ("/v1/task-plan", "/v1/task-plan/plot"):
         response = client.post(path, json=body)
         assert response.status_code == 422, response.text

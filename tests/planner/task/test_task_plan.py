@@ -200,17 +200,20 @@ def test_unreachable_line_names_the_first_time_out_of_reach():
     assert error["residual"] > 1e-6
 
 
+RP_THROUGH_ITS_BASE = {
+    "robot": "rp-planar",
+    "task_space": "position",
+    "path": {"type": "line", "start": [-math.sqrt(0.5), -math.sqrt(0.5), 0], "goal": [math.sqrt(0.5), math.sqrt(0.5), 0]},
+    "timing": {"duration": 3},
+    "limits": {"position": [[-10, 10], [0, 10]]},
+    "samples": 100,
+}
+"""The RP robot with q2 >= 0 on a line through its base (at t = 1.5 s): q1 must turn by pi there."""
+
+
 def test_a_branch_switch_forced_by_position_limits_is_reported():
     # the RP robot with q2 >= 0 crossing its base: q1 must turn by pi at the origin
-    a = math.sqrt(0.5)
-    body = {
-        "robot": "rp-planar",
-        "task_space": "position",
-        "path": {"type": "line", "start": [-a, -a, 0], "goal": [a, a, 0]},
-        "timing": {"duration": 3},
-        "limits": {"position": [[-10, 10], [0, 10]]},
-        "samples": 100,
-    }
+    body = dict(RP_THROUGH_ITS_BASE)
     plan = task_plan(body)
     switches = plan.ik.branch_switches
     assert len(switches) == 1 and switches[0].joint == 0
@@ -400,16 +403,7 @@ def test_a_redundant_arm_joint_spline_knots_come_from_a_path_inside_its_limits()
 
 def test_a_jump_the_task_motion_does_not_explain_is_reported_with_its_instant():
     # the RP robot with q2 >= 0 through its base, with branch_jump 10 rad: only the velocity test sees q1 turn by pi
-    a = math.sqrt(0.5)
-    body = {
-        "robot": "rp-planar",
-        "task_space": "position",
-        "path": {"type": "line", "start": [-a, -a, 0], "goal": [a, a, 0]},
-        "timing": {"duration": 3},
-        "limits": {"position": [[-10, 10], [0, 10]]},
-        "samples": 100,
-        "ik": {"branch_jump": 10},
-    }
+    body = {**RP_THROUGH_ITS_BASE, "ik": {"branch_jump": 10}}
     plan = task_plan(body)
     (switch,) = plan.ik.branch_switches
     assert switch.joint == 0 and switch.jump == pytest.approx(math.pi, abs=1e-6) and switch.reason == "not explained by the task motion"
@@ -431,16 +425,19 @@ FIVE_JOINT_ARM = {
     }
 }
 
+_POSE = {"orientation": {"quaternion": [1, 0, 0, 0]}}
+FIVE_JOINT_POSE_LINE = {
+    "robot": FIVE_JOINT_ARM,
+    "task_space": "pose",
+    "path": {"type": "line", "start": {"position": [0.5, 0.0, 0.4], **_POSE}, "goal": {"position": [0.5, 0.2, 0.4], **_POSE}},
+    "timing": {"duration": 2},
+}
+"""A 6-D pose line asked of the 5-joint arm."""
+
 
 def test_an_arm_with_fewer_joints_than_the_task_gets_a_422_saying_so():
     """A 5-joint arm cannot follow a 6-D pose path; the answer says so and suggests position."""
-    pose = {"orientation": {"quaternion": [1, 0, 0, 0]}}
-    body = {
-        "robot": FIVE_JOINT_ARM,
-        "task_space": "pose",
-        "path": {"type": "line", "start": {"position": [0.5, 0.0, 0.4], **pose}, "goal": {"position": [0.5, 0.2, 0.4], **pose}},
-        "timing": {"duration": 2},
-    }
+    body = dict(FIVE_JOINT_POSE_LINE)
     for extra in ({}, {"initial_configuration": [0.1, 0.2, 0.3, 0.4, 0.5]}):
         with pytest.raises(InvalidProblem) as raised:
             task_plan({**body, **extra})
