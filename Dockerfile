@@ -51,7 +51,7 @@ COPY --from=wheel /wheels /tmp/wheels
 RUN pip install --no-cache-dir --no-deps /tmp/wheels/*.whl \
     && rm -rf /tmp/wheels \
     && pip check \
-    && python -c "import planner, api.app, planner.batching, distributed" \
+    && python -c "import planner, api.app, planner.batch, distributed" \
     && dask scheduler --help > /dev/null \
     && dask worker --help > /dev/null
 

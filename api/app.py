@@ -3,6 +3,11 @@
 Run it with ``planner serve`` (``api.cli``: uvicorn on ``api.app:app``). ``create_app(settings)`` builds another
 instance, e.g. with a smaller body cap in tests. The app keeps its settings and solver pool in ``app.state``; the
 routes receive them through ``api.deps`` (``Depends``), so a test replaces either with ``app.dependency_overrides``.
+
+How a route reads the registries: it validates with the library's models (``planner.families.FAMILIES``,
+``planner.min_time`` methods) and names its kind from ``planner.kinds.KINDS``; what runs in a solver worker is
+named by ``api.tasks.task_name(kind)``, a key of the pool's task table. No route spells a family's or method's
+name: its examples come from ``api.schemas`` (worked problems of ``problems/``).
 """
 
 from __future__ import annotations
@@ -20,10 +25,11 @@ from starlette.concurrency import run_in_threadpool
 import planner
 from api.deps import wait_until_warm
 from api.errors import install_error_handlers
+from api.pool import ARRIVAL_KEY, SolverPool
 from api.routes import ROUTERS
 from api.settings import SETTINGS, Settings
-from api.workers import ARRIVAL_KEY, SolverPool
-from planner.schema import urdf_builds_deferred
+from api.worker_process import TaskTable
+from planner.robots import urdf_builds_deferred
 
 logger = logging.getLogger("api")
 
@@ -78,13 +84,15 @@ def limits_table(settings: Settings) -> str:
     )
 
 
-def new_pool(settings: Settings) -> SolverPool:
+def new_pool(settings: Settings, tasks: TaskTable | None = None) -> SolverPool:
+    """A solver pool as ``settings`` configure it, running ``tasks`` (default ``api.tasks.TASKS``); not started."""
     return SolverPool(
         settings.solver_workers,
         settings.request_deadline_s,
         settings.solver_worker_max_tasks,
         queue_size=settings.solver_queue_size,
         niceness=settings.solver_worker_nice,
+        tasks=tasks,
     )
 
 
@@ -102,7 +110,7 @@ class ArrivalTime:
 
 
 class DeferredURDFBuilds:
-    """Pure-ASGI middleware: every request runs in ``planner.schema.urdf_builds_deferred()``, so a URDF robot in a body is
+    """Pure-ASGI middleware: every request runs in ``planner.robots.urdf_builds_deferred()``, so a URDF robot in a body is
     validated for its shape and size only here and built (parsed by Pinocchio) in a solver worker, never in the server process."""
 
     def __init__(self, app) -> None:
@@ -127,8 +135,9 @@ async def warm_up_service(app: FastAPI, pool: SolverPool, warm: asyncio.Event) -
         warm.set()
 
 
-def create_app(settings: Settings = SETTINGS) -> FastAPI:
-    """A configured application: lifespan warm-up, routers, error handlers, body cap.
+def create_app(settings: Settings = SETTINGS, tasks: TaskTable | None = None) -> FastAPI:
+    """A configured application: lifespan warm-up, routers, error handlers, body cap; its solver pools run ``tasks``
+    (``app.state.solver_tasks``; None: ``api.tasks.TASKS``).
 
     The warm-up runs in the background of the lifespan, so the server binds and answers at once: ``/healthz`` says
     503 ``starting`` until it is done, GETs are served, and POSTs wait for it (``api.deps.wait_until_warm``)."""
@@ -155,7 +164,7 @@ def create_app(settings: Settings = SETTINGS) -> FastAPI:
             if warming is not None:
                 await warming  # its threads cannot be stopped; the pool closes after its start
             app.state.warm = None
-            app.state.solver_pool = new_pool(settings)  # a later lifespan (another TestClient) starts afresh
+            app.state.solver_pool = new_pool(settings, app.state.solver_tasks)  # a later lifespan (another TestClient) starts afresh
             await run_in_threadpool(pool.close)
 
     app = FastAPIOffline(
@@ -170,7 +179,8 @@ def create_app(settings: Settings = SETTINGS) -> FastAPI:
     app.state.settings = settings
     app.state.ready = app.state.warm_up_failed = False
     app.state.warm = None  # an asyncio.Event while a lifespan's warm-up runs
-    app.state.solver_pool = new_pool(settings)  # starts its workers on first use if no lifespan runs
+    app.state.solver_tasks = tasks
+    app.state.solver_pool = new_pool(settings, tasks)  # starts its workers on first use if no lifespan runs
     if settings.cors_origin_list:
         app.add_middleware(CORSMiddleware, allow_origins=settings.cors_origin_list, allow_methods=["GET", "POST"], allow_headers=["content-type"])
     app.add_middleware(DeferredURDFBuilds)

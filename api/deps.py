@@ -13,8 +13,9 @@ from typing import Annotated, Any
 
 from fastapi import Depends, Request
 
+from api.pool import ARRIVAL_KEY, SolverPool
 from api.settings import Settings
-from api.workers import ARRIVAL_KEY, ServiceStarting, SolverPool
+from planner.errors import ServiceStarting
 
 
 def get_settings(request: Request) -> Settings:
@@ -28,7 +29,7 @@ def get_pool(request: Request) -> SolverPool:
 
 
 class WorkerRun:
-    """``await run(task, *args)``: ``task`` of ``api.workers.TASKS`` on ``pool`` for ``request`` (deadline from arrival,
+    """``await run(task, *args)``: ``task`` of the pool's task table (``api.tasks.task_name``) on ``pool`` for ``request`` (deadline from arrival,
     bounded queue, cancelled on disconnect); raises the pool's 503 errors."""
 
     def __init__(self, request: Request, pool: SolverPool) -> None:

@@ -38,9 +38,19 @@ from starlette.datastructures import Headers
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from api.schemas import SEED_SPLINE, ErrorResponse
 from planner import InfeasibleProblem, InvalidProblem, PlannerError, SolverFailure, SolverTimeout
-from planner.errors import InputCrashedSolver, ShapeNotSupported
+from planner.errors import (
+    InputCrashedSolver,
+    RequestCancelled,
+    RequestDeadlineExceeded,
+    ServiceStarting,
+    ShapeNotSupported,
+    SolverQueueFull,
+    WorkerUnavailable,
+)
 from planner.families import PlanProblem
+from planner.kinds import Kind
 from planner.messages import MAX_SHOWN_CHARS, bounded_text, clear_errors
 from planner.min_time.schema import MinTimeRequest
 
@@ -53,7 +63,13 @@ PLANNER_ERROR_STATUS: dict[type[PlannerError], int] = {
     ShapeNotSupported: 422,
     SolverFailure: 422,
     SolverTimeout: 503,
+    WorkerUnavailable: 503,
+    SolverQueueFull: 503,
+    RequestDeadlineExceeded: 503,
+    ServiceStarting: 503,
+    RequestCancelled: 503,
 }
+"""{planner error class: HTTP status}; the first class an error is an instance of decides (else 422)."""
 MAX_ERROR_BODY_BYTES = 64 * 1024
 """Largest error body, in bytes (whatever the request held)."""
 MAX_ERRORS = 20
@@ -67,7 +83,9 @@ MAX_LOC_PARTS = 32
 BODY_CAP_ENV = "PLANNER_MAX_BODY_BYTES"
 REQUEST_MODELS = {"/v1/min-time": MinTimeRequest}
 """The request model of a path, for the validation messages (default ``PlanProblem``)."""
-ROOT_EXAMPLES = {"/v1/batch": '{"kind": "plan", "items": [{"method": "cubic_spline", ...}, ...], "fields": [...]} (kind and fields optional)'}
+ROOT_EXAMPLES = {
+    "/v1/batch": f'{{"kind": "{Kind.PLAN}", "items": [{{"method": "{SEED_SPLINE["method"]}", ...}}, ...], "fields": [...]}} (kind and fields optional)'
+}
 """The body a path's 422 shows when the body is no JSON object (default: a plan body)."""
 
 
@@ -202,6 +220,13 @@ def validation_errors_for(request: Request, error: RequestValidationError) -> li
 
 async def request_validation_handler(request: Request, error: RequestValidationError) -> JSONResponse:
     return error_response(422, validation_errors_for(request, error))
+
+
+def error_response_doc(status: int, description: str) -> dict:
+    """A route's OpenAPI entry of an error ``status``: the ErrorResponse model and ``description``, followed by the ``type``
+    of every planner error answered with that status (PLANNER_ERROR_STATUS), so the docs list what this module maps."""
+    kinds = ", ".join(f"`{kind.kind}`" for kind, mapped in PLANNER_ERROR_STATUS.items() if mapped == status)
+    return {"model": ErrorResponse, "description": f"{description} Planner error types: {kinds}." if kinds else description}
 
 
 def planner_error_status(error: PlannerError) -> int:

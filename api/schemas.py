@@ -14,8 +14,9 @@ from pydantic import BaseModel, Field
 
 import planner
 import problems
-from planner.contract import csv_text
-from planner.families import MethodName
+from planner.families import FamilyName
+from planner.formats import csv_text
+from planner.kinds import Kind
 from planner.limits import POSITION, QUANTITIES
 
 Quantity = Literal[QUANTITIES]
@@ -176,7 +177,7 @@ class TaskSpace(BaseModel):
 class PlanResponse(BaseModel):
     """Contract v1 of POST /v1/plan: exactly what ``planner.plan(body)`` returns."""
 
-    method: MethodName
+    method: FamilyName
     dof: int = Field(description="Number of joints.")
     duration: float = Field(description="t_f - t_0 (s).")
     breaks: list[float] = Field(description="t_0 < ... < t_m (s).")
@@ -280,3 +281,48 @@ PLAN_EXAMPLES: dict[str, dict] = {
 
 CSV_EXAMPLE = csv_text(planner.plan({**ROS_PROFILE, "profile_format": "columns"})["samples"], ROS_PROFILE["joint_names"])
 """The CSV answer to the ROS example's body with column samples (5 samples), shown in the docs."""
+
+MIN_TIME_EXAMPLES = {
+    "seed_001_cubic_spline": {
+        "summary": "Seed 001 spline, V = 250, A = 1000",
+        "description": "Uniform scaling 3.6973 s; TOPP-RA 2.2396 s certified (its own 2.2394 s at 1000 gridpoints is 0.0066 % over "
+        "the velocity limit between grid points; exact along-path optimum 2.2304 s); Ruckig per segment 2.139 s (leaves the path); "
+        "optimized durations about 2.15 s.",
+        "value": SEED_SPLINE,
+    },
+    "seed_003_quintic_two_joints": {
+        "summary": "Seed 003 RP quintic, per-joint bounds",
+        "description": "Uniform scaling 2.4028 s; straight joint-line optimum 2.0139 s; TOPP-RA 2.0383 s certified (its own 2.0176 s "
+        "is 2.06 % over the acceleration limit at the end); Ruckig state-to-state 2.0111 s.",
+        "value": SEED_QUINTIC,
+    },
+    "seed_001_toppra_500_with_samples": {
+        "summary": "Seed 001, TOPP-RA only at 500 gridpoints, with sampled profiles",
+        "value": {**SEED_SPLINE, "methods": ["uniform_scaling", "toppra"], "toppra": {"gridpoints": 500}, "include_samples": True, "samples": 21},
+    },
+}
+
+PLAN_FIELDS = ["duration", "time_scaling", "limits_check", "peaks"]
+BATCH_EXAMPLES = {
+    "plan_seed_and_an_invalid_item": {
+        "summary": "Seed 001 spline and one invalid body, summaries only",
+        "description": "Item `seed-001` is planned (duration 3 s; time_scaling factor 1.2324 under its velocity limit); item "
+        "`too-few-positions` has 3 times and 2 positions, so it is an error item naming `positions`; the batch is 200.",
+        "value": {
+            "kind": str(Kind.PLAN),
+            "items": [
+                {"id": "seed-001", **SEED_SPLINE},
+                {"id": "too-few-positions", "method": SEED_SPLINE["method"], "times": [0, 1, 2], "positions": [0, 1]},
+            ],
+            "fields": PLAN_FIELDS,
+        },
+    },
+    "min_time_seed": {
+        "summary": "Seed 001, minimum time by uniform scaling and TOPP-RA",
+        "value": {
+            "kind": str(Kind.MIN_TIME),
+            "items": [{"id": "seed-001", **SEED_SPLINE, "methods": ["uniform_scaling", "toppra"]}],
+            "fields": ["planned_duration", "fastest", "fastest_same_path", "methods"],
+        },
+    },
+}

@@ -116,10 +116,10 @@ class Settings(EnvironmentSettings):
     def effective_caps(self, caps: Caps = CAPS) -> tuple[Caps, list[str]]:
         """``caps`` with each wall-time cap of DEADLINE_BOUND_CAPS clamped below the request deadline, and a note per clamp.
 
-        A worker task is given the time left before the deadline, less a margin (``api.workers.budget_margin_s``);
+        A worker task is given the time left before the deadline, less a margin (``api.pool.budget_margin_s``);
         a cap above that could never be reached, so the cap in force is the smaller of the two, and the
         computation returns its best answer by then instead of being killed at the deadline."""
-        from api.workers import budget_margin_s
+        from api.pool import budget_margin_s
 
         bound = self.request_deadline_s - budget_margin_s(self.request_deadline_s)
         clamped, notes = {}, []

@@ -7,16 +7,17 @@ The seed plan bodies (seeds 000-004, 101 samples each) repeated to ``--items``. 
 
 - the loop: ``planner.plan(body)`` cut to FIELDS, in this process (1 core), run before and after the Dask
   rows; its mean is the reference;
-- ``planner.batch(bodies, client=..., fields=FIELDS)`` on a 2-worker LocalCluster started beforehand (its
-  start is reported apart), then against a ``dask scheduler`` + 2 ``dask worker`` processes started apart
-  (tests/dask_cluster.py);
-- full responses (no ``fields``: ~8-18 KB each), loop and LocalCluster, to show the cost of moving samples;
-- ``planner.batching.run_file`` into a file with FIELDS, workers writing part files (the CLI's path).
+- ``planner.batch(bodies, client=..., fields=FIELDS)`` on the default local cluster with 2 workers
+  (``planner.batch.local_cluster``: a scheduler in this process and 2 ``python -m dask spec`` worker commands),
+  started beforehand (its start is reported apart), then against a ``dask scheduler`` + 2 ``dask worker``
+  processes started apart (tests/dask_cluster.py);
+- full responses (no ``fields``: ~8-18 KB each), loop and local cluster, to show the cost of moving samples;
+- ``planner.batch.run_file`` into a file with FIELDS, workers writing part files (the CLI's path).
 
 Per-item overhead = (2 cores x batch time - loop time) / items: the worker and client time each item costs
 beyond its planning; client CPU: this process's CPU time per item during the batch (what one client can
 sustain: 1 / it items/s). ``--sweep`` adds fixed chunk sizes (the measurement behind TARGET_CHUNK_S).
-Bar: the LocalCluster row >= 1.4x the loop (aim 1.7x). The client, the scheduler and both workers share
+Bar: the local cluster's row >= 1.4x the loop (aim 1.7x). The client, the scheduler and both workers share
 the machine's 2 cores.
 """
 
@@ -36,7 +37,8 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPOSITORY))
 
 import planner  # noqa: E402
-import planner.batching as batching  # noqa: E402
+from planner.batch import ChunkSizer, local_cluster, prepare_process, run_file  # noqa: E402
+from planner.kinds import Status  # noqa: E402
 from tests.dask_cluster import running_cluster  # noqa: E402
 from tests.seeds import SEED_000, SEED_001, SEED_002, SEED_003, SEED_004  # noqa: E402
 
@@ -46,18 +48,18 @@ BAR, AIM = 1.4, 1.7
 
 
 class ChunkSizes:
-    """Records the chunk sizes the batches choose (wraps ``_Sizer.next``)."""
+    """Records the chunk sizes the batches choose (wraps ``ChunkSizer.next``)."""
 
     def __init__(self) -> None:
         self.sizes: list[int] = []
-        original = batching._Sizer.next
+        original = ChunkSizer.next
 
         def recording(sizer) -> int:
             size = original(sizer)
             self.sizes.append(size)
             return size
 
-        batching._Sizer.next = recording
+        ChunkSizer.next = recording
 
     def take(self) -> str:
         sizes, self.sizes = self.sizes, []
@@ -78,7 +80,7 @@ def loop(bodies: list[dict], fields: list[str] | None) -> float:
 
 def run_batch(bodies: list[dict], client, fields, chunk_size=None) -> float:
     started = time.perf_counter()
-    count = sum(1 for item in planner.batch(bodies, client=client, fields=fields, chunk_size=chunk_size) if item["status"] == "ok")
+    count = sum(1 for item in planner.batch(bodies, client=client, fields=fields, chunk_size=chunk_size) if item["status"] == Status.OK)
     elapsed = time.perf_counter() - started
     assert count == len(bodies), f"{len(bodies) - count} items failed"
     return elapsed
@@ -90,9 +92,9 @@ def run_into_file(bodies: list[dict], client, fields) -> float:
         with open(source, "wb") as handle:
             handle.writelines(orjson.dumps(body) + b"\n" for body in bodies)
         started = time.perf_counter()
-        summary = batching.run_file(source, target, client=client, fields=fields, progress=False)
+        summary = run_file(source, target, client=client, fields=fields, progress=False)
         elapsed = time.perf_counter() - started
-        assert summary.statuses.get("ok") == len(bodies) and summary.part_files, summary.lines()
+        assert summary.statuses.get(Status.OK) == len(bodies) and summary.part_files, summary.lines()
     return elapsed
 
 
@@ -140,15 +142,16 @@ def main() -> int:
     rows: list[Row] = []
 
     started = time.perf_counter()
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None, env=dict(batching.BLAS_ENVIRONMENT))
+    cluster = local_cluster(2)  # the default of planner.batch(bodies), sized to 2 workers
     client = distributed.Client(cluster)
-    client.run(batching.prepare_process)
+    client.wait_for_workers(2, timeout=120)
+    client.run(prepare_process)
     local_start = time.perf_counter() - started
     try:
-        rows.append(Row("planner.batch, LocalCluster (2 workers)", lambda part: run_batch(part, client, FIELDS), FIELDS, bodies, args.rounds, sizes))
+        rows.append(Row("planner.batch, local cluster (2 workers)", lambda part: run_batch(part, client, FIELDS), FIELDS, bodies, args.rounds, sizes))
         rows.append(
             Row(
-                "run_file into OUT, workers write part files, LocalCluster",
+                "run_file into OUT, workers write part files, local cluster",
                 lambda part: run_into_file(part, client, FIELDS),
                 FIELDS,
                 bodies,
@@ -159,8 +162,8 @@ def main() -> int:
         if args.sweep:
             for chunk_size in (50, 200, 500, 2000, 5000):  # 5000: one chunk per round, one worker (the summary path alone)
                 run = lambda part, chunk_size=chunk_size: run_batch(part, client, FIELDS, chunk_size)  # noqa: E731
-                rows.append(Row(f"planner.batch, LocalCluster, chunk_size={chunk_size}", run, FIELDS, bodies, args.rounds, sizes))
-        rows.append(Row("full responses: planner.batch, LocalCluster", lambda part: run_batch(part, client, None), None, bodies, args.rounds, sizes))
+                rows.append(Row(f"planner.batch, local cluster, chunk_size={chunk_size}", run, FIELDS, bodies, args.rounds, sizes))
+        rows.append(Row("full responses: planner.batch, local cluster", lambda part: run_batch(part, client, None), None, bodies, args.rounds, sizes))
     finally:
         client.close()
         cluster.close()
@@ -181,7 +184,7 @@ def main() -> int:
     print(
         f"{args.items} seed plans (seeds 000-004, 101 samples), fields {','.join(FIELDS)} unless 'full'; {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}"
     )
-    print(f"cluster start: LocalCluster {local_start:.2f} s, scheduler + workers apart {apart_start:.2f} s (not in the times below)")
+    print(f"cluster start: local cluster {local_start:.2f} s, scheduler + workers apart {apart_start:.2f} s (not in the times below)")
     print(
         f"{'row (each against the loop, interleaved in ' + str(args.rounds) + ' rounds)':<58} {'loop/s':>8} {'batch/s':>8} {'ratio':>7} {'spread':>10} {'overhead':>12} {'client CPU':>12}  chunk size"
     )
@@ -189,7 +192,7 @@ def main() -> int:
         print(row.line())
     ratio = rows[0].ratio
     verdict = "met" if ratio >= BAR else "NOT met"
-    print(f"bar: LocalCluster >= {BAR}x the loop: {ratio:.2f}x (median of rounds), {verdict}; aim {AIM}x: {'met' if ratio >= AIM else 'not met'}")
+    print(f"bar: local cluster >= {BAR}x the loop: {ratio:.2f}x (median of rounds), {verdict}; aim {AIM}x: {'met' if ratio >= AIM else 'not met'}")
     return 0 if ratio >= BAR else 1
 
 

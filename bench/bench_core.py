@@ -1,16 +1,24 @@
 """Planning-core benchmarks: each figure is a ratio to a peer doing the same work in the same run.
 
     .venv/bin/python bench/bench_core.py
+    .venv/bin/python bench/bench_core.py --against c224685
 
 The machine is shared and noisy, so every line times ours and the peer interleaved, and reports the
 median of several repeats of the best-of-N loop time. The bars, aims and latest figures are in bench/README.md;
 seed 001's is held against scipy doing the same work, with the bare CubicSpline evaluations shown beside it
 (bench/README.md, "Which peer for seed 001"). Lines without a bar are shown for reference.
+
+``--against COMMIT`` also runs the barred seed-sized cases on COMMIT's tree (``git archive COMMIT`` exported to
+/tmp/old_COMMIT, git state untouched) in a subprocess with the same interpreter, interleaved with this tree's runs
+case by case, and prints, best of 3 rounds: case, ours, peer, ratio, ratio at COMMIT.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import statistics
+import subprocess
 import sys
 import time
 import tracemalloc
@@ -19,7 +27,10 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+WORKER = "--worker"
+"""``bench_core.py --worker TREE``: time the seed-sized cases with TREE's planner, one case per line asked on stdin."""
+sys.path.insert(0, sys.argv[sys.argv.index(WORKER) + 1] if WORKER in sys.argv else str(ROOT))
 
 import planner  # noqa: E402
 from tests.seeds import SEED_000, SEED_001  # noqa: E402
@@ -136,11 +147,70 @@ def quintic_case():
     return lambda: planner.plan(body), lambda: otg.calculate(inp, trajectory)
 
 
+def seed_sized_cases():
+    """The barred seed-sized cases, the same in every tree: [(name, ours, peer, bar)]."""
+    ours, _, _, peer_same_work = seed_001_case()
+    cases = [("seed 001 spline plan / scipy same work", ours, peer_same_work, 0.6)]
+    cases.append(("seed 000 4-3-4 plan / numpy 14x14 solve", *seed_000_case(), 5.0))
+    cases.append(("7-joint quintic plan / ruckig calculate", *quintic_case(), 150.0))
+    return cases
+
+
+def worker():
+    """The --worker loop: for each case index read on stdin, one (ours_s, peer_s) pair timed here, as a JSON line."""
+    planner.warm_up()
+    cases = seed_sized_cases()
+    print("ready", flush=True)
+    for line in sys.stdin:
+        _, ours, peer, _ = cases[int(line)]
+        print(json.dumps([per_call(ours), per_call(peer)]), flush=True)
+
+
+def against(commit: str, rounds: int = 3) -> None:
+    """This tree's seed-sized cases against the same at `commit` (module docstring): best of `rounds` interleaved rounds."""
+    tree = Path(f"/tmp/old_{commit}")
+    if not (tree / "planner").is_dir():
+        tree.mkdir(parents=True, exist_ok=True)
+        archive = subprocess.run(["git", "-C", str(ROOT), "archive", commit], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    process = subprocess.Popen(
+        [sys.executable, str(Path(__file__).resolve()), WORKER, str(tree)], cwd=tree, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert process.stdout.readline().strip() == "ready"
+        planner.warm_up()
+        cases = seed_sized_cases()
+        best = [[float("inf")] * 4 for _ in cases]  # ours, peer, ratio, ratio at commit
+        for _ in range(rounds):
+            for index, (_, ours, peer, _) in enumerate(cases):
+                ours_s, peer_s = per_call(ours), per_call(peer)
+                process.stdin.write(f"{index}\n")
+                process.stdin.flush()
+                old_ours, old_peer = json.loads(process.stdout.readline())
+                if ours_s / peer_s < best[index][2]:
+                    best[index][:3] = ours_s, peer_s, ours_s / peer_s
+                best[index][3] = min(best[index][3], old_ours / old_peer)
+    finally:
+        process.stdin.close()
+        process.wait()
+    print(f"{'case':<44} {'ours':>10} {'peer':>10} {'ratio':>7} {'at ' + commit:>12} {'bar':>6}")
+    for (name, _, _, bar), (ours_s, peer_s, r, old) in zip(cases, best):
+        print(f"{name:<44} {ours_s * 1e3:8.3f}ms {peer_s * 1e3:8.3f}ms {r:7.2f} {old:12.2f} {bar:6.1f} {'ok' if r <= bar else 'OVER BAR'}")
+
+
 def main():
+    arguments = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    arguments.add_argument("--against", metavar="COMMIT", help="also time the seed-sized cases at COMMIT, interleaved (best of 3)")
+    arguments.add_argument(WORKER, metavar="TREE", help=argparse.SUPPRESS)
+    options = arguments.parse_args()
+    if options.worker:
+        return worker()
+    if options.against:
+        return against(options.against)
     planner.warm_up()
     rows = []
     ours, peer, peer_with_jerk, peer_same_work = seed_001_case()
-    rows.append(("seed 001 spline plan (limits, 101 samples) / scipy doing the same work (bench/README.md)", *ratio(ours, peer_same_work), 1.0, 0.3))
+    rows.append(("seed 001 spline plan (limits, 101 samples) / scipy doing the same work (bench/README.md)", *ratio(ours, peer_same_work), 0.6, 0.3))
     rows.append(("  same / scipy CubicSpline + 4 derivatives at 101 t only (no peaks, knots or lists)", *ratio(ours, peer_with_jerk), None, None))
     rows.append(("  same / scipy CubicSpline + 3 derivatives at 101 t only", *ratio(ours, peer), None, None))
     body, problem, peer = large_spline_case()
@@ -156,9 +226,9 @@ def main():
         ("  same through plan() (validation, and the response as Python lists)", *ratio(lambda: planner.plan(body), peer, 3, 1.0), None, None)
     )
     ours, peer = seed_000_case()
-    rows.append(("seed 000 4-3-4 plan / numpy build + solve of the dense 14x14", *ratio(ours, peer), 10.0, 3.0))
+    rows.append(("seed 000 4-3-4 plan / numpy build + solve of the dense 14x14", *ratio(ours, peer), 5.0, 3.0))
     ours, peer = quintic_case()
-    rows.append(("7-joint quintic with limits plan / ruckig calculate (same start, goal, limits)", *ratio(ours, peer), 200.0, 20.0))
+    rows.append(("7-joint quintic with limits plan / ruckig calculate (same start, goal, limits)", *ratio(ours, peer), 150.0, 50.0))
 
     print(f"{'measure':<92} {'ratio':>7} {'ours':>10} {'peer':>10} {'bar':>6} {'aim':>6}")
     for name, r, a, b, bar, aim in rows:

@@ -9,7 +9,7 @@ Ruckig ``calculate`` for the same joints, boundary states and limits, in the sam
 Each line also checks that both give the same duration (to 1e-9, relative). Ours is the whole plan: the
 body's validation, the closed-form profiles, their synchronization, the PiecewisePolynomial, its exact peaks,
 the knot states, the binding phases, the limit check and the uniform time-scaling report; Ruckig's is its
-calculation alone. The compiled kernels (planner.profiles.fast) are loaded (or compiled, ~10 s the first time on
+calculation alone. The compiled kernels (planner.profiles.kernels) are loaded (or compiled, ~10 s the first time on
 a machine) by planner.warm_up() before anything is timed.
 
     .venv/bin/python bench/bench_profiles.py --stages
@@ -98,9 +98,10 @@ def stage_lines(name, options, jerk):
     limits = {"velocity": VELOCITY, "acceleration": ACCELERATION, **({"jerk": options["jerk"]} if "jerk" in options else {})}
     body = {"method": options["method"], "positions": [START, GOAL], "limits": limits}
     problem, calculate = parse_problem(body), peer(jerk)
-    trajectory, solver = FAMILIES[problem.method].solve(problem)
-    plan = Plan(problem, trajectory, solver, peak=getattr(trajectory, "known_peaks", None))
-    peak_table, knots = plan.peak_table, plan.knot_states
+    solution = FAMILIES[problem.method].solve(problem)
+    trajectory, solver = solution.trajectory, solution.solver
+    plan = Plan(problem, trajectory, solver, peak_lists=solution.peaks)
+    peak_lists, knots = plan.peak_lists, plan.knot_states
     model = type(problem)
     profiles = model.plan_profiles
 
@@ -112,14 +113,14 @@ def stage_lines(name, options, jerk):
             model.plan_profiles = profiles
 
     def scaling_and_check():
-        analysis.time_scaling(trajectory, peak_table, knots, problem.limit_arrays, applied=False, position=None)
-        return analysis.limits_check(peak_table, problem.limit_arrays, None)
+        analysis.time_scaling(trajectory, peak_lists, knots, problem.limit_arrays, applied=False, position=None)
+        return analysis.limits_check(peak_lists, problem.limit_arrays, None)
 
     parts = {
         "validation (pydantic, without the profiles)": validation_only,
         "profiles, synchronization, PiecewisePolynomial, binding phases, exact peaks": problem.plan_profiles,
         "(generic exact peaks: roots of the next derivative, every piece; not run)": lambda: analysis.peaks(trajectory),
-        "knot states with the body's values written in": lambda: exact_states(problem, trajectory, trajectory.known_knot_states),
+        "knot states with the body's values written in": lambda: exact_states(problem, trajectory, solution.knot_states),
         "time scaling report and limit check": scaling_and_check,
         "whole plan (planner.solve, limits_check)": lambda: planner.solve(body).limits_check,
     }

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .compiled import compiled
 from .errors import InvalidProblem, SolverFailure
 from .limits import LIMIT_TOLERANCE, POSITION, QUANTITY_ORDER, position_slack
 from .trajectory import PiecewisePolynomial
@@ -180,15 +181,16 @@ def knot_peaks(peak: dict, breaks: np.ndarray, states: np.ndarray) -> dict:
     m = breaks.size - 1
     if m < 1:
         return peak
-    first, last = float(breaks[0]), float(breaks[-1])
-    windows = (KNOT_WINDOW * float(breaks[1] - breaks[0]), KNOT_WINDOW * float(breaks[-1] - breaks[-2]))
+    (first, second), (before_last, last) = breaks[:2].tolist(), breaks[-2:].tolist()
+    windows = (KNOT_WINDOW * (second - first), KNOT_WINDOW * (last - before_last))
     ends = states[1:3, :: max(m, 1)].tolist()  # [velocity, acceleration][first, last][joint]
     out = dict(peak)
     for row, quantity in enumerate(("velocity", "acceleration")):
         values, instants = list(peak[quantity][0]), list(peak[quantity][1])
+        at_ends = ((first, windows[0], ends[row][0]), (last, windows[1], ends[row][1]))
         for j, (value, at) in enumerate(zip(values, instants)):
-            for end, (instant, window) in enumerate(((first, windows[0]), (last, windows[1]))):
-                state = ends[row][end][j]
+            for instant, window, end_states in at_ends:
+                state = end_states[j]
                 if abs(at - instant) <= window and abs(value - state) <= KNOT_AGREEMENT * abs(value):
                     value, at = state, instant
                 elif abs(state) > abs(value):
@@ -339,7 +341,7 @@ def time_scaling(
     return TimeScaling(factor, duration, bound, False, notes)
 
 
-def check_derivatives(trajectory: PiecewisePolynomial) -> None:
+def check_derivatives(trajectory: PiecewisePolynomial, bound: float | None = None) -> None:
     """Raise SolverFailure if a number of the response would be NaN or infinite (overflow in the user's units).
 
     Every sample, knot state and peak is a derivative polynomial evaluated at tau in [0, 1], so it is
@@ -347,15 +349,23 @@ def check_derivatives(trajectory: PiecewisePolynomial) -> None:
     normalized and local coefficients are derivative coefficients divided by factorials, within the same
     bound. A NaN fails every comparison (and max/min propagate it).
 
-    A builder that knows a bound on every derivative coefficient leaves it as ``trajectory.derivative_bound``
-    (planner.profiles.synchronization.assemble_regular): when it is well below the limit the table is not built here."""
-    known = getattr(trajectory, "derivative_bound", None)
-    if known is not None and 4.0 * known <= sys.float_info.max / trajectory.coefficients.shape[2]:  # 4: rounding
+    bound: a bound on every derivative coefficient that the builder knows (a family's Solution.bound, from the
+    compiled rest-to-rest path), or None: when it is well below the limit the table is not built here."""
+    if bound is not None and 4.0 * bound <= sys.float_info.max / trajectory.coefficients.shape[2]:  # 4: rounding
         return
     stack = trajectory.derivative_stack()
-    bound = sys.float_info.max / stack.shape[0]
-    if not (-bound <= float(stack.min()) and float(stack.max()) <= bound):  # max and min make no temporaries
+    if not _within(stack, sys.float_info.max / stack.shape[0]):
         raise SolverFailure(OVERFLOW_MESSAGE)
+
+
+@compiled
+def _within(values, largest):
+    """Every value in [-largest, largest] (a NaN is not): what -largest <= values.min() and values.max() <= largest says,
+    in one compiled pass (no temporaries; two numpy reductions cost more at a few segments)."""
+    for x in values.flat:
+        if not -largest <= x <= largest:
+            return False
+    return True
 
 
 def check_coefficients(coefficients: np.ndarray, basis: str) -> None:

@@ -6,7 +6,7 @@
     planner task-plan FILE|NAME|- [--json] [--plot out.png|out.svg]
     planner robots [NAME] [--json]
     planner batch IN.jsonl OUT.jsonl [--scheduler tcp://HOST:8786] [--workers N] [--chunk-size K]
-                  [--kind plan|min-time|task-plan] [--fields a,b] [--resume]   many bodies on Dask
+                  [--kind KIND] [--fields a,b] [--resume]               many bodies on Dask
     planner serve [--host --port --workers --log-level]   the HTTP service (the console script, ``api.cli``)
 
 FILE is a problem file (``problems/*.json`` format: a ``body`` with ``expected`` values) or a bare request
@@ -14,7 +14,7 @@ body; NAME is a problem of the library; ``-`` reads either from standard input. 
 endpoint (a min-time problem prints the comparison, a task-plan problem the task plan). Exit codes: 0 success,
 1 expected values not reproduced, 2 bad input (message on stderr), 141 the reader of the output went away (a
 closed pipe, ``| head``: the output stops there, without a traceback).
-``batch`` (``planner.batching.run_file``): one body per line of IN (optional ``id``, default the line number;
+``batch`` (``planner.batch.run_file``; KIND: a batchable kind of ``planner.kinds``, default plan): one body per line of IN (optional ``id``, default the line number;
 ids unique, a repeated or bad one refuses the batch with exit 2 naming the lines), one item per line of OUT in input order, a progress bar and the summary on stderr; exit 0 when every item
 ran (some may be errors: the summary counts them), 1 when some could not run (rerun with --resume), 130 on
 Ctrl-C (OUT then ends with its last whole line).
@@ -34,6 +34,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from .errors import PlannerError
+from .kinds import KINDS, Kind, Status, batchable_kinds
 from .limits import DERIVATIVE_NAMES, QUANTITIES
 
 EXIT_OK, EXIT_EXPECTED, EXIT_BAD_INPUT = 0, 1, 2
@@ -47,6 +48,19 @@ STDIN = "-"
 """The source that reads the problem file or body from standard input."""
 TASK_BODY_KEYS = frozenset({"task_space", "path"})
 """Keys of a task-plan body (``planner task-plan``), which a joint plan body never has."""
+ENDPOINT_PREFIX = "/v1/"
+"""A problem's ``endpoint`` is this and its kind (``/v1/plan``, ``/v1/min-time``, ``/v1/task-plan``)."""
+
+
+def _endpoint(kind: Kind) -> str:
+    return ENDPOINT_PREFIX + kind
+
+
+def _kind_of(problem: dict) -> Kind | None:
+    """The kind of a problem's ``endpoint`` (None for an endpoint that names no kind: it is planned as a plan)."""
+    endpoint = problem.get("endpoint")
+    name = endpoint.removeprefix(ENDPOINT_PREFIX) if isinstance(endpoint, str) and endpoint.startswith(ENDPOINT_PREFIX) else None
+    return Kind(name) if name in set(Kind) else None
 
 
 def _load(source: str) -> dict:
@@ -66,9 +80,9 @@ def _load(source: str) -> dict:
         if "body" in data:
             if not isinstance(data["body"], dict):
                 raise BadInput(f"{source}: body must be a JSON object")
-            return {"name": data.get("name", source), "endpoint": data.get("endpoint", "/v1/plan"), **data}
+            return {"name": data.get("name", source), "endpoint": data.get("endpoint", _endpoint(Kind.PLAN)), **data}
         task = data.get("method") in (None, "task_plan") and bool(TASK_BODY_KEYS & data.keys())
-        endpoint = "/v1/task-plan" if task else "/v1/plan"
+        endpoint = _endpoint(Kind.TASK_PLAN if task else Kind.PLAN)
         return {"name": source, "endpoint": endpoint, "body": data, "expected": [], "bare": True}
     import problems
 
@@ -183,7 +197,7 @@ def _min_time_table(result: dict) -> list[str]:
         header,
     ]
     for name, entry in result["methods"].items():
-        ok = entry["status"] == "ok"
+        ok = entry["status"] == Status.OK
         detail = list(METHODS[name].details(entry)) if name in METHODS else []
         if not ok and "message" in entry:
             detail.append(entry["message"])
@@ -209,11 +223,13 @@ def _expected_report(problem: dict, result: dict) -> tuple[list[str], bool]:
     return lines, passed == len(checks)
 
 
-def _run(source: str, endpoint: str | None, as_json: bool, plot: str | None, jerk: bool = False) -> int:
+def _run(source: str, kind: Kind | None, as_json: bool, plot: str | None, jerk: bool = False) -> int:
+    """Run a problem as ``kind`` (None: its own endpoint's kind); its expected values are checked when it is its own."""
     problem = _load(source)
     fmt = _plot_format(plot)
-    if problem.get("bare") and problem["endpoint"] == "/v1/task-plan":  # a task body: say which command plans it
-        if endpoint is None:
+    own_kind = _kind_of(problem)
+    if problem.get("bare") and own_kind == Kind.TASK_PLAN:  # a task body: say which command plans it
+        if kind is None:
             raise BadInput(
                 f"{problem['name']} is a task-plan body (robot, task_space, path), not a joint plan: plan it with `planner task-plan {source}`"
             )
@@ -222,27 +238,27 @@ def _run(source: str, endpoint: str | None, as_json: bool, plot: str | None, jer
                 f"{problem['name']} is a task-plan body (robot, task_space, path) without a method: for its minimum time along the "
                 f'path give it "method": "task_plan"; to plan it, `planner task-plan {source}`'
             )
-    endpoint = endpoint or problem["endpoint"]
-    if endpoint == "/v1/task-plan":  # a task problem: planned and summarized by its own command
+    kind = own_kind if kind is None else kind
+    own = kind == own_kind
+    if kind == Kind.TASK_PLAN:  # a task problem: planned and summarized by its own command
         return _task_plan(argparse.Namespace(source=problem, json=as_json, plot=plot))
     body = problem["body"]
-    if endpoint == "/v1/min-time":
+    if kind == Kind.MIN_TIME:
         from .min_time import min_time
+        from .min_time.schema import PLAN_ONLY_FIELDS
 
+        if not own:  # a plan problem run as min-time: without the fields that shape only a plan's response
+            body = {name: value for name, value in body.items() if name not in PLAN_ONLY_FIELDS}
         result = min_time(body)
-    else:
-        from .plan import plan
+    else:  # the plan kind's answer (numpy arrays for the large fields) as plain JSON types
+        from .contract import to_json_types
 
-        result = plan(body)
+        result = to_json_types(KINDS[Kind.PLAN].answerer()(body))
     if fmt is not None:
         from . import plot as plotting
 
         title = problem.get("title")
-        data = (
-            plotting.min_time_figure(body, fmt, title=title)
-            if endpoint == "/v1/min-time"
-            else plotting.plan_figure(body, fmt, jerk=jerk, title=title)
-        )
+        data = plotting.min_time_figure(body, fmt, title=title) if kind == Kind.MIN_TIME else plotting.plan_figure(body, fmt, jerk=jerk, title=title)
         try:
             with open(plot, "wb") as handle:
                 handle.write(data)
@@ -251,14 +267,14 @@ def _run(source: str, endpoint: str | None, as_json: bool, plot: str | None, jer
     checks_ok = True
     if as_json:
         print(json.dumps(result, allow_nan=False))
-        if problem.get("expected") and endpoint == problem["endpoint"]:
+        if problem.get("expected") and own:
             _, checks_ok = _expected_report(problem, result)
     else:
         lines = []
         if "title" in problem:
             lines += [f"{problem['name']}: {problem['title']}", f"source: {problem.get('source', '-')}", ""]
-        lines += _min_time_table(result) if endpoint == "/v1/min-time" else _plan_summary(problem, result)
-        if endpoint == problem["endpoint"]:
+        lines += _min_time_table(result) if kind == Kind.MIN_TIME else _plan_summary(problem, result)
+        if own:
             report, checks_ok = _expected_report(problem, result)
             lines += [""] + report
         if fmt is not None:
@@ -272,7 +288,7 @@ def _solve(args) -> int:
 
 
 def _min_time(args) -> int:
-    return _run(args.source, "/v1/min-time", args.json, args.plot)
+    return _run(args.source, Kind.MIN_TIME, args.json, args.plot)
 
 
 def _problems(args) -> int:
@@ -336,7 +352,7 @@ def _task_plan(args) -> int:
     checks_ok = True
     if args.json:
         print(json.dumps(result, allow_nan=False))
-        if problem.get("expected") and problem.get("endpoint") == "/v1/task-plan":
+        if problem.get("expected") and _kind_of(problem) == Kind.TASK_PLAN:
             _, checks_ok = _expected_report(problem, result)
         return EXIT_OK if checks_ok else EXIT_EXPECTED
     error, singular = result["task_error"], result["singularity"]
@@ -354,7 +370,7 @@ def _task_plan(args) -> int:
         lines.append(f"limits: {state} ({check['checked_by']})")
     if scaling is not None:
         lines.append(f"uniform time scaling: factor {_num(scaling['factor'])}, duration {_num(scaling['duration'])} s")
-    if problem.get("endpoint") == "/v1/task-plan":
+    if _kind_of(problem) == Kind.TASK_PLAN:
         report, checks_ok = _expected_report(problem, result)
         lines += [""] + report
     if fmt is not None:
@@ -364,8 +380,8 @@ def _task_plan(args) -> int:
 
 
 def _batch(args) -> int:
-    """planner batch IN OUT: every body of IN planned on Dask into OUT (planner.batching.run_file)."""
-    from .batching import run_file
+    """planner batch IN OUT: every body of IN planned on Dask into OUT (planner.batch.run_file)."""
+    from .batch import run_file
 
     if not os.path.isfile(args.input):
         raise BadInput(f"{args.input}: no such file")
@@ -441,7 +457,7 @@ def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argpar
     solve.add_argument("--jerk", action="store_true", help="add a jerk panel to the figure")
     solve.set_defaults(run=_solve)
     min_time = sub.add_parser(
-        "min-time",
+        Kind.MIN_TIME,
         help="compare the minimum-time methods on a problem (needs limits)",
         epilog=EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -458,8 +474,8 @@ def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argpar
     robots.add_argument("--json", action="store_true", help="print it as JSON (as GET /v1/robots[/NAME])")
     robots.set_defaults(run=_robots)
     task = sub.add_parser(
-        "task-plan",
-        help="plan a task-space path for a robot (a /v1/task-plan body or problem)",
+        Kind.TASK_PLAN,
+        help=f"plan a task-space path for a robot (a {_endpoint(Kind.TASK_PLAN)} body or problem)",
         epilog=EXIT_CODES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -473,7 +489,13 @@ def build_parser(extra_commands: Iterable[Callable[[Any], None]] = ()) -> argpar
     batch.add_argument("--scheduler", metavar="tcp://HOST:8786", help="a Dask scheduler's address (default: a local cluster)")
     batch.add_argument("--workers", type=_positive, metavar="N", help="worker processes of the local cluster (default: one per core)")
     batch.add_argument("--chunk-size", type=_positive, metavar="K", help="items per task (default: sized to ~0.3 s of work)")
-    batch.add_argument("--kind", default="plan", choices=["plan", "min-time", "task-plan"], help="what to run on each body (default plan)")
+    kinds = "; ".join(f"{kind}: {KINDS[kind].summary}" for kind in batchable_kinds())
+    batch.add_argument(
+        "--kind",
+        default=Kind.PLAN.value,
+        choices=[kind.value for kind in batchable_kinds()],
+        help=f"what to run on each body ({kinds}; default plan)",
+    )
     batch.add_argument("--fields", metavar="a,b", help="keep only these top-level response keys, e.g. duration,time_scaling,limits_check,peaks")
     batch.add_argument("--resume", action="store_true", help="keep OUT and skip the ids it already holds")
     batch.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -1,11 +1,11 @@
 """The JSON of a ``Plan``: the one serializer of the POST /v1/plan contract.
 
-``response(plan, lists)`` builds the response dict: coefficients in the problem's basis, knot states, exact
-peaks, samples (columns, or ROS 2 JointTrajectory points), the exact position extremes (with position limits),
-the limit check, the time scaling, the duration rounding (with ``duration_rounding``), the solver and, for a
-body with a ``robot``, the task space (``task_space``: forward kinematics at the sample instants and the
-singularity report). The first and last samples and knots hold the body's own boundary values exactly
-(``planner.plan.exact_states``). ``csv_text(samples, joint_names)`` is the CSV of column samples. With ``lists``
+``response(plan, fields, lists)`` builds the response dict, or only the keys in ``fields``: coefficients in the
+problem's basis, knot states, exact peaks, samples (columns, or ROS 2 JointTrajectory points), the exact position
+extremes (with position limits), the limit check, the time scaling, the duration rounding (with
+``duration_rounding``) and the solver (one builder per key, BUILDERS; ``planner.task.forward.plan_response`` adds
+``task_space`` for a body with a ``robot``). The first and last samples and knots hold the body's own boundary values exactly
+(``planner.plan.exact_states``); the samples' layout is the problem's ``profile_format`` (``planner.formats``). With ``lists``
 every number is a plain Python float or int (``planner.plan``); without, the large fields are numpy arrays
 (the service serializes them with orjson). Both carry the same numbers, bit for bit.
 """
@@ -13,50 +13,44 @@ every number is a plain Python float or int (``planner.plan``); without, the lar
 from __future__ import annotations
 
 import gc
+from typing import NamedTuple
 
 import numpy as np
-import orjson
 
 from .analysis import LimitsCheck, PositionRange, TimeScaling, check_coefficients
+from .compiled import compiled
+from .formats import PROFILE_FORMATS, joint_names
 from .sampling import sample_times
 from .trajectory import PiecewisePolynomial
 
-
-def orjson_default(value):
-    """What orjson does not take directly, for ``orjson.dumps(..., default=orjson_default,
-    option=orjson.OPT_SERIALIZE_NUMPY)``: non-contiguous arrays (coefficient slices), numpy scalars."""
-    if isinstance(value, np.ndarray):
-        return np.ascontiguousarray(value)
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"cannot serialize {type(value).__name__}")
+SAMPLED_KEYS = frozenset(("samples",))
+"""Keys that need the trajectory evaluated at the sample instants (the others come from its breaks, coefficients and
+the Plan's analysis)."""
 
 
-def response(plan, lists: bool = True, release: bool = False) -> dict:
-    """The response of a Plan (planner.plan.Plan). release: the caller keeps no use for the plan's trajectory,
-    so its derivative table (the largest array) is freed before any list is built."""
+def response(plan, fields: tuple[str, ...] | None = None, lists: bool = True, release: bool = False) -> dict:
+    """The response of a Plan (planner.plan.Plan): every key of RESPONSE_KEYS that applies, or, with ``fields``,
+    only those of them (in the order given; a key this module does not build, such as ``task_space``, is left to
+    the caller). Either way the same checks run first (finite coefficients in the problem's basis, the sample
+    count), so a plan fails exactly when its full response would, and each key holds the same numbers, bit for
+    bit. release: the caller keeps no use for the plan's trajectory, so its derivative table (the largest array)
+    is freed before any list is built."""
     problem, trajectory = plan.problem, plan.trajectory
-    peak, knots = plan.peak_table, plan.knot_states
-    arrays = evaluate(trajectory, problem)
-    exact_ends(arrays[4], knots, plan.exact_knot_states)
-    robot = plan.robot
-    if robot is not None:  # the task path by forward kinematics at the sample instants, and its singularities
-        from .task.forward import forward_report
-
-        task_space = to_json_types(forward_report(trajectory, robot, arrays[3]))
+    keys = RESPONSE_KEYS if fields is None else tuple(key for key in fields if key in BUILDERS)
+    arrays = evaluate(trajectory, problem, sampled=not SAMPLED_KEYS.isdisjoint(keys))
+    if arrays.samples is not None:
+        exact_ends(arrays.samples, plan.knot_states, plan.exact_knot_states)
+    if "peaks" in keys or "limits_check" in keys:
+        plan.peak_lists  # noqa: B018 (the roots of the derivatives: found before the derivative table is freed)
     if release:
         trajectory.release_derivatives()
+    parts = ResponseParts(plan, arrays, lists)
+    body = {}
     with paused_gc():
-        body = describe(problem, arrays, peak, knots, lists)
-    if problem.position_bounds is not None:  # one more root pass (quartics for quintics): only where positions are bounded
-        body["position_extremes"] = position_extremes_json(plan.position_range)
-    body["limits_check"] = limits_check_json(plan.limits_check, problem.limit_sources)
-    body["time_scaling"] = time_scaling_json(plan.time_scaling)
-    if plan.duration_rounding is not None:
-        body["duration_rounding"] = duration_rounding_json(plan.duration_rounding)
-    body["solver"] = plan.solver
-    if robot is not None:
-        body["task_space"] = task_space
+        for key in keys:
+            value = BUILDERS[key](parts)
+            if value is not ABSENT:
+                body[key] = value
     return body
 
 
@@ -128,9 +122,20 @@ def exact_ends(sampled: np.ndarray, knots: np.ndarray, exact: np.ndarray) -> Non
     """Write the body's exact values into the first and last samples (in place): sampled (>=3, T, dof)
     position, velocity, acceleration (jerk untouched) at instants that start at the first break and end at
     the last; knots, exact: (3, m+1, dof) knot states and where they are the body's own values."""
-    for sample, knot in ((0, 0), (-1, -1)):
-        given = exact[:, knot]
-        sampled[:3, sample][given] = knots[:, knot][given]
+    _write_ends(sampled, knots, exact)
+
+
+@compiled
+def _write_ends(sampled, knots, exact):
+    """exact_ends in one compiled pass (two masked numpy copies cost more at a few joints)."""
+    last, final = sampled.shape[1] - 1, knots.shape[1] - 1
+    for r in range(3):
+        for j in range(sampled.shape[2]):
+            if exact[r, 0, j]:
+                sampled[r, 0, j] = knots[r, 0, j]
+            if exact[r, final, j]:
+                sampled[r, last, j] = knots[r, final, j]
+    return None
 
 
 class paused_gc:
@@ -147,111 +152,101 @@ class paused_gc:
             gc.enable()
 
 
-def evaluate(trajectory: PiecewisePolynomial, problem) -> tuple:
-    """The arrays of a response: breaks (m+1,), coefficients (m, dof, n) in the problem's basis, the
-    segments' degrees (a list, or None when all are n - 1), sample times (T,) and samples (4, T, dof) of
-    position to jerk. Raises SolverFailure when a coefficient would not be finite (see check_coefficients;
-    the derivatives are checked by the caller, check_derivatives)."""
+class ResponseArrays(NamedTuple):
+    """What a response is built from: breaks (m+1,) [s]; coefficients (m, dof, n) in the problem's basis;
+    degrees: a list per segment, or None when all are n - 1; times (T,) the sample instants [s]; samples
+    (4, T, dof) position to jerk at them, or None when no key needs them. (A NamedTuple: built on every plan.)"""
+
+    breaks: np.ndarray
+    coefficients: np.ndarray
+    degrees: list[int] | None
+    times: np.ndarray
+    samples: np.ndarray | None
+
+
+def evaluate(trajectory: PiecewisePolynomial, problem, sampled: bool = True) -> ResponseArrays:
+    """The arrays of a response (sampled: evaluate the samples too). Raises SolverFailure when a coefficient
+    would not be finite (see check_coefficients; the derivatives are checked by the caller, check_derivatives)
+    and InvalidProblem beyond the sample cap (planner.sampling.sample_times)."""
     coefficients = trajectory.coefficients_in(problem.basis)
     check_coefficients(coefficients, problem.basis)
     degrees = trajectory.degrees.tolist() if trajectory.mixed_degrees else None
     times = sample_times(problem, trajectory.start_time, trajectory.end_time)
-    return trajectory.breaks, coefficients, degrees, times, trajectory.sample(times, 4)
+    return ResponseArrays(trajectory.breaks, coefficients, degrees, times, trajectory.sample(times, 4) if sampled else None)
 
 
-def describe(problem, arrays: tuple, peak: dict, knots: np.ndarray, lists: bool = False) -> dict:
-    """The response body: coefficients, knots, peaks and samples in the problem's basis and profile format.
+class ResponseParts:
+    """One response's inputs, each list built once: plan (planner.plan.Plan), arrays (ResponseArrays), lists:
+    plain lists instead of numpy arrays (JSON without numpy support); bounds: the breaks as a list of floats [s] (every
+    response reads them: duration, segments, samples), breaks: the same as the response gives them; dof."""
 
-    arrays: as from evaluate; peak: as from analysis.peaks; knots: (3, m+1, dof) position/velocity/
-    acceleration at the breaks; lists: plain lists instead of numpy arrays (JSON without numpy support)."""
-    breaks, coefficients, degrees, times, sampled = arrays
-    bounds = breaks.tolist()
-    m, dof, width = coefficients.shape
-    if lists:
+    def __init__(self, plan, arrays: ResponseArrays, lists: bool):
+        self.plan, self.problem, self.arrays, self.lists = plan, plan.problem, arrays, lists
+        self.bounds = arrays.breaks.tolist()
+        self.breaks = self.bounds if lists else arrays.breaks
+        self.dof = arrays.coefficients.shape[1]
+
+
+ABSENT = object()
+"""A builder's answer for a key the response leaves out (position_extremes without position limits,
+duration_rounding without rounding)."""
+
+
+def segments_json(parts: ResponseParts) -> list[dict]:
+    """[{start_time, end_time, degree, coefficients (dof, degree + 1)}] per segment, in the problem's basis."""
+    bounds, coefficients, degrees = parts.bounds, parts.arrays.coefficients, parts.arrays.degrees
+    m, _, width = coefficients.shape
+    if parts.lists:
         coefficients = coefficients.tolist()
     if degrees is None:
         degrees = [width - 1] * m
         per_segment = list(coefficients)  # one per segment (views of an array)
     else:  # mixed degrees (4-3-4): trim the zero padding
-        per_segment = [[row[: d + 1] for row in c] if lists else c[:, : d + 1] for c, d in zip(coefficients, degrees)]
-    segments = [
+        per_segment = [[row[: d + 1] for row in c] if parts.lists else c[:, : d + 1] for c, d in zip(coefficients, degrees)]
+    return [
         {"start_time": bounds[i], "end_time": bounds[i + 1], "degree": d, "coefficients": c} for i, (d, c) in enumerate(zip(degrees, per_segment))
     ]
-    if problem.profile_format in ("ros", "ros2"):
-        samples = ros_points(times, sampled, bounds[0], problem.joint_names or [f"joint_{j}" for j in range(dof)])
-    else:
-        samples = {"time": times, "position": sampled[0], "velocity": sampled[1], "acceleration": sampled[2], "jerk": sampled[3]}
-        if lists:
-            samples = {k: v.tolist() for k, v in samples.items()}
-    if lists:
+
+
+def knots_json(parts: ResponseParts) -> dict:
+    """{time (m+1,), position, velocity, acceleration (m+1, dof)}: the knot states, the body's values exact."""
+    knots = parts.plan.knot_states
+    if parts.lists:
         knots = knots.tolist()
-        breaks = bounds
-    return {
-        "method": problem.method,
-        "dof": dof,
-        "duration": bounds[-1] - bounds[0],
-        "breaks": breaks,
-        "basis": problem.basis,
-        "segments": segments,
-        "knots": {"time": breaks, "position": knots[0], "velocity": knots[1], "acceleration": knots[2]},
-        "peaks": {q: [{"joint": j, "value": v, "time": t} for j, (v, t) in enumerate(zip(value, at))] for q, (value, at) in peak.items()},
-        "samples": samples,
-    }
+    return {"time": parts.breaks, "position": knots[0], "velocity": knots[1], "acceleration": knots[2]}
 
 
-def ros_points(times: np.ndarray, sampled: np.ndarray, start: float, joint_names: list[str]) -> dict:
-    """Samples as trajectory_msgs/msg/JointTrajectory JSON: joint_names and points {positions, velocities,
-    accelerations, time_from_start {sec, nanosec}} (builtin_interfaces/msg/Duration: the time from the start
-    rounded to the nanosecond, nanosec in [0, 1e9)).
-
-    times: (T,) [s]; sampled: (>=3, T, dof) position, velocity, acceleration at them."""
-    nanoseconds = np.rint((times - start) * 1e9).astype(np.int64)
-    sec, nanosec = np.divmod(nanoseconds, 1_000_000_000)
-    position, velocity, acceleration = sampled[0].tolist(), sampled[1].tolist(), sampled[2].tolist()
-    sec, nanosec = sec.tolist(), nanosec.tolist()
-    return {
-        "joint_names": list(joint_names),
-        "points": [
-            {
-                "positions": position[i],
-                "velocities": velocity[i],
-                "accelerations": acceleration[i],
-                "time_from_start": {"sec": sec[i], "nanosec": nanosec[i]},
-            }
-            for i in range(times.size)
-        ],
-    }
+def peaks_json(peak: dict) -> dict:
+    """{quantity: [{joint, value, time}] per joint} of {quantity: (signed values, instants)} (planner.analysis.peaks)."""
+    return {q: [{"joint": j, "value": v, "time": t} for j, (v, t) in enumerate(zip(value, at))] for q, (value, at) in peak.items()}
 
 
-def csv_text(samples: dict, joint_names: list[str]) -> str:
-    """Column samples of a response (``response(plan)["samples"]`` with profile_format "columns", or its JSON
-    parsed back) as CSV: a header ``time [s]`` then ``<joint> position``, ``<joint> velocity``, ``<joint>
-    acceleration`` per joint (the body's units, per s and per s^2), one row per sample instant, each number
-    its shortest round-trip decimal, the same text as in the JSON (parsing gives back the JSON's floats bit for
-    bit), CRLF line ends (RFC 4180). A header cell a spreadsheet would run as a formula (a name starting with =, +,
-    -, @, ...) is written with a leading ' (``_csv_field``).
-    joint_names: one per joint (the body's, else joint_0, joint_1, ...)."""
-    header = ["time [s]"] + [f"{name} {quantity}" for name in joint_names for quantity in ("position", "velocity", "acceleration")]
-    time = np.asarray(samples["time"], dtype=float)
-    table = np.empty((time.size, 1 + 3 * len(joint_names)))
-    table[:, 0] = time
-    for k, quantity in enumerate(("position", "velocity", "acceleration")):
-        table[:, 1 + k :: 3] = np.asarray(samples[quantity], dtype=float).reshape(time.size, len(joint_names))
-    rows = orjson.dumps(table, option=orjson.OPT_SERIALIZE_NUMPY)  # [[...],[...]]: each float's shortest round-trip text, as the JSON's
-    return ",".join(_csv_field(name) for name in header) + "\r\n" + rows[2:-2].replace(b"],[", b"\r\n").decode("ascii") + "\r\n"
+def samples_json(parts: ResponseParts) -> dict:
+    """The samples in the problem's profile format (planner.formats.PROFILE_FORMATS): columns {time (T,), position,
+    velocity, acceleration, jerk (T, dof)}, or ROS 2 JointTrajectory points."""
+    problem = parts.problem  # its flat output fields (problem.output's), read without building that view on every plan
+    layout = PROFILE_FORMATS[problem.profile_format]
+    return layout.encode(parts.arrays.times, parts.arrays.samples, parts.bounds[0], joint_names(problem.joint_names, parts.dof), parts.lists)
 
 
-FORMULA_STARTS = frozenset("=+-@\t\r\n\uff1d\uff0b\uff0d\uff20'")
-"""First characters that make a spreadsheet read a cell as a formula (OWASP's CSV injection list: = + - @, tab, CR,
-LF, and their full-width forms), and the apostrophe that escapes them: a cell starting with one gets a leading '."""
+BUILDERS = {
+    "method": lambda parts: parts.problem.method,
+    "dof": lambda parts: parts.dof,
+    "duration": lambda parts: parts.bounds[-1] - parts.bounds[0],
+    "breaks": lambda parts: parts.breaks,
+    "basis": lambda parts: parts.problem.basis,
+    "segments": segments_json,
+    "knots": knots_json,
+    "peaks": lambda parts: peaks_json(parts.plan.peak_lists),
+    "samples": samples_json,
+    "position_extremes": lambda parts: ABSENT if parts.problem.position_bounds is None else position_extremes_json(parts.plan.position_range),
+    "limits_check": lambda parts: limits_check_json(parts.plan.limits_check, parts.problem.limit_sources),
+    "time_scaling": lambda parts: time_scaling_json(parts.plan.time_scaling),
+    "duration_rounding": lambda parts: ABSENT if parts.plan.duration_rounding is None else duration_rounding_json(parts.plan.duration_rounding),
+    "solver": lambda parts: parts.plan.solver,
+}
+"""{key: parts -> its JSON (or ABSENT)}, in the response's order."""
 
-
-def _csv_field(text: str) -> str:
-    """A header field: prefixed with ' when a spreadsheet would run it as a formula (FORMULA_STARTS; a name
-    that starts with ' gets one more, so no two names give one cell), then quoted when it holds a comma, quote
-    or line break (RFC 4180)."""
-    if text[:1] in FORMULA_STARTS:
-        text = "'" + text
-    if any(c in text for c in ',"\r\n'):
-        return '"' + text.replace('"', '""') + '"'
-    return text
+RESPONSE_KEYS = tuple(BUILDERS)
+"""The top-level keys of a plan's response, in their order (``position_extremes`` only with position limits,
+``duration_rounding`` only with ``duration_rounding``; ``task_space`` is added by planner.task.forward)."""

@@ -68,3 +68,57 @@ class InputCrashedSolver(InvalidProblem):
     The message says to check the robot model and the problem's size."""
 
     kind = "input_crashed_solver"
+
+
+# --- the service's solver pool (api.pool): every one a SolverTimeout, answered 503 with Retry-After ---
+
+
+class WorkerUnavailable(SolverTimeout):
+    """No solver worker could serve the request: the deadline passed waiting for one, or it died. 503."""
+
+    kind = "worker_unavailable"
+
+
+class SolverQueueFull(WorkerUnavailable):
+    """Every solver worker is busy and the queue of waiting requests is full. 503 at once."""
+
+    kind = "solver_queue_full"
+
+
+class RequestDeadlineExceeded(SolverTimeout):
+    """The request ran past its hard deadline; its worker was killed. 503."""
+
+    kind = "request_deadline"
+
+
+class ServiceStarting(WorkerUnavailable):
+    """The server process is still warming up (compiled kernels, solver workers) and its request's deadline passed waiting. 503."""
+
+    kind = "service_starting"
+
+
+class RequestCancelled(WorkerUnavailable):
+    """The client went away; its task was dropped from the queue or its worker killed."""
+
+    kind = "request_cancelled"
+
+
+# --- batches (planner.batch, POST /v1/batch) ---
+
+
+class KindUnavailable(InvalidProblem):
+    """A batch's ``kind`` is not one of the batchable kinds (planner.kinds.KINDS)."""
+
+    kind = "kind_unavailable"
+
+
+class InvalidJSON(InvalidProblem):
+    """An input line of a file batch that is not JSON."""
+
+    kind = "invalid_json"
+
+
+class ClusterUnavailable(SolverTimeout):
+    """No Dask cluster to run on: the scheduler cannot be reached, or it has no worker. 503 in the service."""
+
+    kind = "cluster_unavailable"

@@ -18,7 +18,8 @@ messages only (the HTTP layer keeps ``input``/``ctx``). Rewritten:
 Every string taken from the input (a key, a tag) is shown bounded and printable: ``bounded_text`` cuts
 it at a length with a note of its size and writes lone surrogates as ``\\udXXX`` escapes, so a message
 is always valid UTF-8 and small whatever the body held. The family models are read from the request
-model itself (its union members and their ``model_fields``), never from a written list.
+model the caller hands in (its union members and their ``model_fields``), never from a written list; this module
+imports no request model (the fields other requests add to a plan body are handed in too: ``PLAN_EXTENSIONS``).
 """
 
 from __future__ import annotations
@@ -114,7 +115,8 @@ def _models_in_annotation(annotation: Any) -> list[type[BaseModel]]:
 
 
 def _models_in_core_schema(schema: Any) -> list[type[BaseModel]]:
-    """Every model class named in a pydantic core schema (the union's members and their definitions)."""
+    """Every model class named in a pydantic core schema (the union's members and their definitions), in the
+    order the schema names them (depth first)."""
     found, stack = [], [schema]
     while stack:
         node = stack.pop()
@@ -122,20 +124,16 @@ def _models_in_core_schema(schema: Any) -> list[type[BaseModel]]:
             cls = node.get("cls")
             if isinstance(cls, type) and issubclass(cls, BaseModel):
                 found.append(cls)
-            stack.extend(v for k, v in node.items() if k != "cls" and isinstance(v, (dict, list)))
+            stack.extend(reversed([v for k, v in node.items() if k != "cls" and isinstance(v, (dict, list))]))
         elif isinstance(node, list):
-            stack.extend(node)
+            stack.extend(reversed(node))
     return found
 
 
 @functools.lru_cache(maxsize=16)
-def families(source: Any = None) -> dict[str, type[BaseModel]]:
-    """{method: family model} of a request model: ``PlanProblem`` when ``source`` is None, else the union
-    type given or the type a TypeAdapter validates. In the union's order when it is a type."""
-    if source is None:
-        from .families import PlanProblem
-
-        source = PlanProblem
+def families(source: Any) -> dict[str, type[BaseModel]]:
+    """{method: family model} of a request model: the union type given (``planner.families.PlanProblem``,
+    ``planner.min_time.schema.MinTimeRequest``) or the type a TypeAdapter validates, in the union's order."""
     models = _models_in_core_schema(source.core_schema) if isinstance(source, TypeAdapter) else _models_in_annotation(source)
     tagged = {}
     for model in models:
@@ -145,21 +143,11 @@ def families(source: Any = None) -> dict[str, type[BaseModel]]:
     return tagged
 
 
-@functools.lru_cache(maxsize=1)
-def _plan_families() -> dict[str, type[BaseModel]]:
-    return families(None)
-
-
-@functools.lru_cache(maxsize=1)
-def _min_time_fields() -> frozenset[str]:
-    from .min_time.schema import MIN_TIME_FIELDS  # here: min_time.schema imports planner.plan, which imports this
-
-    return MIN_TIME_FIELDS
-
-
-def _method_names(tagged: dict[str, type[BaseModel]]) -> list[str]:
-    order = list(_plan_families())  # the plan union's order: four_three_four, cubic_spline, quintic, via_points
-    return sorted(tagged, key=lambda t: order.index(t) if t in order else len(order))
+PLAN_EXTENSIONS: dict[str, frozenset[str]] = {}
+"""{request: the fields it adds to a plan body}, for the message of such a field given in a plan ("'toppra' is an
+option of a min-time request ..., not of a plan"). Handed in by the package's face (``planner/__init__.py``), which
+imports the requests that extend a plan body (``planner.min_time.schema.MIN_TIME_FIELDS``): this module imports no
+request model."""
 
 
 # --- rewriting ---
@@ -185,11 +173,12 @@ def _extra_field_message(loc: tuple, tagged: dict[str, type[BaseModel]]) -> str 
     method, field, shown = loc[0], loc[-1], shown_value(loc[-1])
     if len(loc) == 2:
         model = tagged[method]
-        owners = [t for t, m in _plan_families().items() if t != method and field in m.model_fields]
+        owners = [t for t, m in tagged.items() if t != method and field in m.model_fields]
         if owners:
             return f"{shown} is an option of method {_quoted_list(owners)}, not of '{method}'"
-        if field in _min_time_fields() and field not in model.model_fields:
-            return f"{shown} is an option of a min-time request (POST /v1/min-time, planner.min_time), not of a plan"
+        request = next((request for request, fields in PLAN_EXTENSIONS.items() if field in fields), None)
+        if request is not None and field not in model.model_fields:
+            return f"{shown} is an option of {request}, not of a plan"
         where = f"method '{method}'"
     else:
         model = _nested_model(tagged[method], loc[1:-1])
@@ -255,7 +244,7 @@ def _root_message(error: dict) -> str:
 def clear_message(error: dict, tagged: dict[str, type[BaseModel]]) -> str:
     """The message of one pydantic error entry (loc relative to the request model), rewritten where it helps."""
     loc, kind = tuple(error.get("loc", ())), error.get("type", "")
-    names = _quoted_list(_method_names(tagged)) if tagged else ""
+    names = _quoted_list(tagged) if tagged else ""
     if kind == "union_tag_not_found" and not loc and tagged:
         return f"method is required: give one of {names}"
     if kind == "union_tag_invalid" and not loc and tagged:
@@ -280,7 +269,7 @@ def clear_message(error: dict, tagged: dict[str, type[BaseModel]]) -> str:
     return bounded_text(str(error.get("msg", "")))
 
 
-def clear_errors(errors: Iterable[dict], source: Any = None, prefix: tuple = ()) -> list[dict]:
+def clear_errors(errors: Iterable[dict], source: Any, prefix: tuple = ()) -> list[dict]:
     """Copies of pydantic error entries with clearer messages and printable, bounded ``loc`` parts.
 
     errors: dicts with "loc", "msg", "type" (and any other keys, kept); source: the request model, as
@@ -297,6 +286,6 @@ def clear_errors(errors: Iterable[dict], source: Any = None, prefix: tuple = ())
     return cleared
 
 
-def problem_errors(error: ValidationError, source: Any = None) -> list[dict]:
+def problem_errors(error: ValidationError, source: Any) -> list[dict]:
     """A request model's ValidationError as the library's [{"loc", "msg", "type"}] entries, messages cleared."""
     return [{"loc": e["loc"], "msg": e["msg"], "type": e["type"]} for e in clear_errors(error.errors(include_url=False), source)]

@@ -1,11 +1,10 @@
-"""``solve(body) -> Plan``: a problem of any family solved, with its exact analysis; ``plan(body) -> dict``,
-its JSON response (the contract of POST /v1/plan).
+"""``solve(body) -> Plan``: a problem of any family solved, with its exact analysis.
 
-parse (pydantic, typed errors) -> family solve (coefficient-space QP, ``planner.families``) -> ``Plan``
-(trajectory, exact peaks, position extremes, knot states with the body's values exact, limit check, uniform
-time scaling, then the stretch to whole sample periods of ``duration_rounding``) -> ``planner.contract`` (the JSON).
-``solve_problem`` returns the response with numpy arrays inside (the service serializes them with orjson);
-``plan`` returns plain JSON types. Both carry the same numbers.
+parse (pydantic, typed errors: ``planner.validation``) -> family solve (coefficient-space QP, ``planner.families``)
+-> ``Plan`` (trajectory, exact peaks, position extremes, knot states with the body's values exact, limit check,
+uniform time scaling, then the stretch to whole sample periods of ``duration_rounding``). Its JSON is
+``planner.contract.response(plan)`` (``planner.plan(body)`` and ``planner.solve_problem(problem)`` at the package's
+face, which add the task space for a body with a robot).
 """
 
 from __future__ import annotations
@@ -15,34 +14,20 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from pydantic import BaseModel, TypeAdapter, ValidationError
+from pydantic import BaseModel, TypeAdapter
 
-from . import analysis, contract
+from . import analysis
 from .analysis import Binding, LimitsCheck, PositionRange, TimeScaling, check_derivatives
+from .compiled import compiled
+from .contract import exact_ends
 from .errors import InvalidProblem, SolverFailure
 from .families import FAMILIES, PlanProblem
 from .limits import QUANTITIES
-from .messages import problem_errors
-from .profiles.fast import compiled
 from .sampling import check_sample_count, period_instant, sample_times
 from .trajectory import PiecewisePolynomial
+from .validation import validate
 
 _ADAPTER = TypeAdapter(PlanProblem)
-
-
-def validation_errors(error: ValidationError) -> list[dict]:
-    """pydantic errors as [{"loc", "msg", "type"}], the shape of FastAPI's 422 ``detail``."""
-    return [{"loc": tuple(e["loc"]), "msg": e["msg"], "type": e["type"]} for e in error.errors(include_url=False)]
-
-
-def validate(adapter: TypeAdapter, body):
-    """``adapter.validate_python(body)``, with pydantic's errors raised as InvalidProblem."""
-    try:
-        return adapter.validate_python(body)
-    except ValidationError as error:
-        errors = problem_errors(error, adapter)
-        summary = "; ".join(f"{'.'.join(map(str, e['loc'])) or 'body'}: {e['msg']}" for e in errors[:5])
-        raise InvalidProblem(summary, errors=errors) from None
 
 
 def parse_problem(body: dict):
@@ -81,49 +66,53 @@ def exact_states(problem, trajectory: PiecewisePolynomial, states: np.ndarray) -
     the whole): position units, as the solve's condition check), so a rounding error such as 0.9999999999999982 for 1 goes, while a value
     the family does not impose is never written. Returns (states, exact (3, m+1, dof) bool)."""
     states = states.copy()
+    return states, _write_exact(problem, trajectory, states)
+
+
+def _write_exact(problem, trajectory: PiecewisePolynomial, states: np.ndarray) -> np.ndarray:
+    """exact_states on states (3, m+1, dof) in place (Plan.knot_states' own fresh array needs no copy); returns exact."""
     exact = np.zeros(states.shape, dtype=bool)
     positions = np.asarray(problem.knot_positions, dtype=float)
     derivatives = problem.boundary_derivatives()
     intervals, floor = trajectory.intervals, 1e-6 * trajectory.duration  # floor: a zero-length end phase weighs nothing
-    if positions.shape[0] == states.shape[1]:  # every knot's position: whole arrays
-        given = [(0, slice(None), positions, 1.0)]
-        for (end, order), value in derivatives.items():
-            index = 0 if end == "start" else -1
-            given.append((order, index, np.asarray(value, dtype=float), max(float(intervals[index]), floor) ** order))
-        scale = max(float(np.max(np.abs(value))) * weight for _, _, value, weight in given)
-        for order, index, value, weight in given:
-            close = np.abs(states[order, index] - value) * weight <= EXACT_TOLERANCE * scale
-            states[order, index] = np.where(close, value, states[order, index])
-            exact[order, index] |= close
-        return states, exact
-    # the two ends: one compiled pass (numpy's per-call cost would dominate at a few joints)
     dof = states.shape[2]
-    values, orders, ends, weights = [positions[0], positions[-1]], [0, 0], [0, -1], [1.0, 1.0]
     first, last = max(float(intervals[0]), floor), max(float(intervals[-1]), floor)
-    for (end, order), value in derivatives.items():
-        values.append(value if value.shape == (dof,) else np.full(dof, float(value)))
-        orders.append(order)
-        ends.append(0 if end == "start" else -1)
-        weights.append((first if end == "start" else last) ** order)
-    _write_given(states, exact, np.array(orders), np.array(ends), np.array(values, dtype=float), np.array(weights), EXACT_TOLERANCE)
-    return states, exact
+    given, where = np.empty((len(derivatives), dof)), np.empty((len(derivatives), 3))
+    for g, ((end, order), value) in enumerate(derivatives.items()):
+        given[g] = value  # (dof,), or one value for every joint
+        where[g] = (order, 0.0 if end == "start" else -1.0, (first if end == "start" else last) ** order)
+    every = positions.shape[0] == states.shape[1]  # every knot's position, else the first and last
+    _write_given(states, exact, positions, every, given, where, EXACT_TOLERANCE)
+    return exact
 
 
 @compiled
-def _write_given(states, exact, orders, ends, values, weights, tolerance):
-    """exact_states at the ends, in place: given k values (k, dof), each of derivative orders[g] at the first (ends[g] 0)
-    or last (-1) break with weight weights[g], replace the evaluated states where within tolerance x the largest
-    |value| x weight, and flag them in exact."""
-    scale = 0.0
-    for g in range(values.shape[0]):
-        for j in range(values.shape[1]):
-            scale = max(scale, abs(values[g, j]) * weights[g])
-    bound = tolerance * scale
+def _write_given(states, exact, positions, every, values, where, tolerance):
+    """exact_states in place, in one compiled pass (numpy's per-call cost would dominate at a few joints): the knot positions
+    (K, dof) at every break (every) or their first and last row at the first and last break, and k given values (k, dof), each
+    of derivative order where[g, 0] at the first (where[g, 1] 0) or last (-1) break with weight where[g, 2], replace the
+    evaluated states where within tolerance x the largest |value| x weight (the positions' weight 1), and are flagged in exact."""
     last = states.shape[1] - 1
+    rows = np.arange(positions.shape[0]) if every else np.array([0, positions.shape[0] - 1])
+    knots = rows if every else np.array([0, last])  # where each of those rows is written
+    scale = 0.0
+    for r in rows:
+        for j in range(positions.shape[1]):
+            scale = max(scale, abs(positions[r, j]))
     for g in range(values.shape[0]):
-        order, at = orders[g], 0 if ends[g] == 0 else last
         for j in range(values.shape[1]):
-            if abs(states[order, at, j] - values[g, j]) * weights[g] <= bound:
+            scale = max(scale, abs(values[g, j]) * where[g, 2])
+    bound = tolerance * scale
+    for k in range(rows.size):
+        r, at = rows[k], knots[k]
+        for j in range(positions.shape[1]):
+            if abs(states[0, at, j] - positions[r, j]) <= bound:
+                states[0, at, j] = positions[r, j]
+                exact[0, at, j] = True
+    for g in range(values.shape[0]):
+        order, at, weight = int(where[g, 0]), 0 if where[g, 1] == 0.0 else last, where[g, 2]
+        for j in range(values.shape[1]):
+            if abs(states[order, at, j] - values[g, j]) * weight <= bound:
                 states[order, at, j] = values[g, j]
                 exact[order, at, j] = True
 
@@ -136,8 +125,8 @@ class Peaks:
 
     quantities = QUANTITIES
 
-    def __init__(self, peak: dict):
-        self._peak = peak  # {quantity: (values, instants)}, a float per joint: what the analysis and the contract read
+    def __init__(self, peak_lists: dict):
+        self._peak = peak_lists  # Plan.peak_lists: {quantity: (values, instants)}, a float per joint
 
     @cached_property
     def value(self) -> np.ndarray:
@@ -197,7 +186,7 @@ class Plan:
         trajectory: PiecewisePolynomial,
         solver: dict,
         *,
-        peak: dict | None = None,
+        peak_lists: dict | None = None,
         knots: np.ndarray | None = None,
         time_scaling: TimeScaling | None = None,
         position_range: PositionRange | None = None,
@@ -205,18 +194,19 @@ class Plan:
         duration_rounding: DurationRounding | None = None,
     ):
         self.problem, self.trajectory, self.solver = problem, trajectory, solver
-        self._peak, self._knots, self.time_scaling = peak, knots, time_scaling
+        self._peak_lists, self._knots, self.time_scaling = peak_lists, knots, time_scaling
         self._position_range = position_range
         self._exact = exact  # (3, m+1, dof) bool: the knot states that are the body's own values, written exactly
         self.duration_rounding = duration_rounding
 
     # --- the analysis, computed once ---
     @property
-    def peak_table(self) -> dict:
-        """{quantity: (signed values, instants)}, a float per joint each (the analysis' own form)."""
-        if self._peak is None:  # a peak at a knot carries the knot's own value and instant (a builder's known peaks are its own)
-            self._peak = analysis.knot_peaks(analysis.peaks(self.trajectory), self.trajectory.breaks, self.knot_states)
-        return self._peak
+    def peak_lists(self) -> dict:
+        """{quantity: (signed values, instants)}, plain lists of a float per joint (the form the analysis and the contract read;
+        ``peaks`` is the same as arrays)."""
+        if self._peak_lists is None:  # a peak at a knot carries the knot's own value and instant (a builder's known peaks are its own)
+            self._peak_lists = analysis.knot_peaks(analysis.peaks(self.trajectory), self.trajectory.breaks, self.knot_states)
+        return self._peak_lists
 
     @property
     def position_range(self) -> PositionRange:
@@ -242,8 +232,9 @@ class Plan:
         """(3, m+1, dof) position, velocity, acceleration at the breaks; where the body gives a value (a knot
         position, a boundary velocity or acceleration) it is that value exactly (see exact_states)."""
         if self._knots is None:
-            states = getattr(self.trajectory, "known_knot_states", None)  # a builder's own (assemble_regular), else evaluated
-            self._knots, self._exact = exact_states(self.problem, self.trajectory, self.trajectory.knot_states(3) if states is None else states)
+            knots = self.trajectory.knot_states(3)  # a fresh array: written in place
+            self._exact = _write_exact(self.problem, self.trajectory, knots)
+            self._knots = knots
         return self._knots
 
     @property
@@ -258,7 +249,7 @@ class Plan:
 
     @property
     def peaks(self) -> Peaks:
-        return Peaks(self.peak_table)
+        return Peaks(self.peak_lists)
 
     @property
     def knots(self) -> KnotStates:
@@ -266,7 +257,7 @@ class Plan:
 
     @property
     def limits_check(self) -> LimitsCheck | None:
-        return analysis.limits_check(self.peak_table, self.problem.limit_arrays, self.position_violations)
+        return analysis.limits_check(self.peak_lists, self.problem.limit_arrays, self.position_violations)
 
     # --- shape ---
     @property
@@ -303,7 +294,7 @@ class Plan:
                     )
                 raise InvalidProblem("a plan without limits has no time scaling to apply", loc=("limits",))
             scaling = analysis.time_scaling(
-                self.trajectory, self.peak_table, self.knot_states, self.problem.limit_arrays, applied=True, position=self.position_violations
+                self.trajectory, self.peak_lists, self.knot_states, self.problem.limit_arrays, applied=True, position=self.position_violations
             )
         elif scaling.applied:
             return self
@@ -328,7 +319,7 @@ class Plan:
             )
         check_derivatives(trajectory)  # derivatives above the third divide by factor^4 or more
         knots = self.knot_states * (1.0 / factor) ** np.arange(3.0)[:, None, None]
-        peak = analysis.knot_peaks(analysis.scaled_peaks(self.peak_table, factor, self.trajectory.start_time), trajectory.breaks, knots)
+        peak = analysis.knot_peaks(analysis.scaled_peaks(self.peak_lists, factor, self.trajectory.start_time), trajectory.breaks, knots)
         extremes = self.position_range.scaled(factor, self.trajectory.start_time)  # the same positions, as the peaks: mapped
         if end is not None:  # an extreme at the end stays at the end (the whole number of periods)
             last = self.trajectory.end_time
@@ -343,7 +334,7 @@ class Plan:
             self.problem,
             trajectory,
             _stretched_solver(self.solver, factor, self.trajectory, trajectory, self.problem.limit_arrays if rebind else None),
-            peak=peak,
+            peak_lists=peak,
             knots=knots,
             time_scaling=time_scaling,
             position_range=extremes,
@@ -453,25 +444,34 @@ def solve(body, *, time_scaling: str | None = None) -> Plan:
     a non-finite one raises SolverFailure, as does any OverflowError or ZeroDivisionError on the way."""
     problem = body if isinstance(body, BaseModel) else parse_problem(body)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"), overflow_is_typed():
-        trajectory, solver = FAMILIES[problem.method].solve(problem)
-        check_derivatives(trajectory)  # before the peaks: root finding on infinities would fail untyped
-        # a builder that knows the exact peaks from its phases (planner.profiles.synchronization.phase_peaks) leaves them on
-        # the trajectory: the same values as the roots of the next derivative would give, without finding them
-        result = Plan(problem, trajectory, solver, peak=getattr(trajectory, "known_peaks", None))
-        limits = problem.limit_arrays
-        mode = problem.scaling_mode if time_scaling is None else time_scaling
-        if mode != "none" and limits:
-            result.time_scaling = analysis.time_scaling(
-                trajectory, result.peak_table, result.knot_states, limits, applied=mode == "apply", position=result.position_violations
-            )
-            units = robot_units_note(problem, result.peak_table, limits, result.position_violations)
-            if units is not None:
-                result.time_scaling.notes.insert(0, units)
-            if mode == "apply":
-                result = result.scaled()
-        if problem.duration_rounding == "up_to_period":
-            result = result.rounded_to_period(problem.sample_period)
-        return result
+        return solve_guarded(problem, time_scaling)
+
+
+def solve_guarded(problem, time_scaling: str | None = None) -> Plan:
+    """solve for a validated problem, inside the caller's floating-point guards (np.errstate ignoring over, invalid and
+    divide, and overflow_is_typed): planner.plan(body) holds them once around the solve and its response."""
+    solution = FAMILIES[problem.method].solve(problem)
+    trajectory, solver = solution.trajectory, solution.solver
+    check_derivatives(trajectory, solution.bound)  # before the peaks: root finding on infinities would fail untyped
+    # a builder that knows the exact peaks and knot states from its phases (planner.profiles.synchronization) gives them in its
+    # Solution: the values the roots of the next derivative and the evaluation at the breaks would give, without computing them
+    knots, exact = (None, None) if solution.knot_states is None else exact_states(problem, trajectory, solution.knot_states)
+    result = Plan(problem, trajectory, solver, peak_lists=solution.peaks, knots=knots, exact=exact)
+    limits = problem.limit_arrays
+    mode = problem.scaling_mode if time_scaling is None else time_scaling
+    if mode != "none" and limits:
+        position = result.position_violations
+        result.time_scaling = analysis.time_scaling(
+            trajectory, result.peak_lists, result.knot_states, limits, applied=mode == "apply", position=position
+        )
+        units = robot_units_note(problem, result.peak_lists, limits, position)
+        if units is not None:
+            result.time_scaling.notes.insert(0, units)
+        if mode == "apply":
+            result = result.scaled()
+    if problem.duration_rounding == "up_to_period":
+        result = result.rounded_to_period(problem.sample_period)
+    return result
 
 
 def warm_up() -> None:
@@ -484,35 +484,29 @@ def warm_up() -> None:
 
 
 def warm_kernels() -> None:
-    """Compile, or load from numba's cache, the compiled kernels: the profiles' closed forms (planner.profiles.fast) and
+    """Compile, or load from numba's cache, the compiled kernels: the profiles' closed forms (planner.profiles.kernels), the
+    trajectory's (a cubic's peaks, the samples, the knot states), the finiteness check, the response's exact ends and
     exact_states' pass. Compiled once per machine (some 10 s), then loaded in a fraction of a second."""
-    from .profiles import fast
+    from .profiles import kernels
 
-    fast.warm_up()
+    kernels.warm_up()
+    cubic = PiecewisePolynomial(np.array([0.0, 1.0]), np.zeros((1, 1, 4)))
+    cubic.peaks()
+    cubic.sample(np.array([0.0, 1.0]), 4)
+    cubic.knot_states(3)
+    check_derivatives(cubic)
+    exact_ends(np.zeros((4, 2, 1)), np.zeros((3, 2, 1)), np.zeros((3, 2, 1), dtype=bool))
     states = np.zeros((3, 2, 1))
-    _write_given(
-        states,
-        np.zeros(states.shape, dtype=bool),
-        np.zeros(1, dtype=np.int64),
-        np.zeros(1, dtype=np.int64),
-        np.zeros((1, 1)),
-        np.ones(1),
-        EXACT_TOLERANCE,
-    )
-
-
-def plan(body: dict) -> dict:
-    """Solve a plan body and return its response (the contract of POST /v1/plan) as plain JSON types."""
-    result = solve(parse_problem(body))
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"), overflow_is_typed():
-        return contract.response(result, lists=True, release=True)
-
-
-def solve_problem(problem) -> dict:
-    """The response of a validated problem, with numpy arrays for the large fields (orjson serializes them)."""
-    result = solve(problem)
-    with np.errstate(over="ignore", invalid="ignore", divide="ignore"), overflow_is_typed():
-        return contract.response(result, lists=False, release=True)
+    for every in (True, False):
+        _write_given(
+            states,
+            np.zeros(states.shape, dtype=bool),
+            np.zeros((2, 1)),
+            every,
+            np.zeros((1, 1)),
+            np.array([[0.0, 0.0, 1.0]]),
+            EXACT_TOLERANCE,
+        )
 
 
 class overflow_is_typed:

@@ -26,13 +26,9 @@ MAX_PLOT_KNOTS = CAPS.max_plot_knots
 """Knots in one plotted problem (the figure, not the planner, is the limit); PLANNER_MAX_PLOT_KNOTS."""
 MARKED_KNOTS = 200
 """Knots are marked (dots, faint vertical lines) up to this many."""
-ANNOTATED_JOINTS = 8
-"""Peaks are labelled up to this many joints; above, the legend carries the lines."""
 PER_JOINT_COLUMNS_SPREAD = 5.0
 """With 2-4 joints whose peak speeds differ by more than this factor (mixed units: deg and m), one column per joint."""
 QUANTITIES = DERIVATIVE_NAMES[:4]
-METHOD_COLORS = {"uniform_scaling": "#4d4d4d", "toppra": "#1f77b4", "ruckig": "#d62728", "optimized_durations": "#2ca02c"}
-METHOD_STYLES = {"uniform_scaling": "--", "toppra": "-", "ruckig": "-", "optimized_durations": "-."}
 
 
 def _check_format(fmt: str) -> str:
@@ -117,7 +113,7 @@ def draw_plan(plan, jerk: bool = False, title: str | None = None):
     problem, trajectory = plan.problem, plan.trajectory
     dof = trajectory.dof
     limits = problem.limit_arrays
-    peak = plan.peak_table
+    peak = plan.peak_lists
     scaled = factor = binding = None
     scaling = plan.time_scaling
     if scaling is not None and scaling.binding is not None:
@@ -261,11 +257,12 @@ def _limit_lines(ax, limit: np.ndarray, joints: list[int], colors, names, labell
 def min_time_figure(body: dict, fmt: str = "png", title: str | None = None, samples: int = 400) -> bytes:
     """PNG/SVG bytes overlaying the velocity and acceleration profiles of the min-time methods."""
     from .min_time import parse_min_time, solve_min_time
+    from .min_time.schema import PLAN_ONLY_FIELDS
 
     _check_format(fmt)
     if not isinstance(body, dict):
         raise InvalidProblem("the body must be a JSON object")
-    request_body = {k: v for k, v in body.items() if k not in ("samples", "sample_period", "include_samples", "duration_rounding")}
+    request_body = {k: v for k, v in body.items() if k not in ("samples", "sample_period", "include_samples", *PLAN_ONLY_FIELDS)}
     request = parse_min_time({**request_body, "include_samples": True, "samples": samples})
     _check_size(request)
     result = solve_min_time(request)
@@ -273,7 +270,10 @@ def min_time_figure(body: dict, fmt: str = "png", title: str | None = None, samp
 
 
 def draw_min_time(request, result: dict, title: str | None = None):
-    """The Figure of a min-time comparison (``result`` as solve_min_time returns it, with samples)."""
+    """The Figure of a min-time comparison (``result`` as solve_min_time returns it, with samples); each method's
+    curve in its registry colour and line style."""
+    from .min_time.methods import METHODS
+
     dof = result["dof"]
     names = _joint_names(request, dof)
     limits = request.limit_arrays
@@ -297,8 +297,8 @@ def draw_min_time(request, result: dict, title: str | None = None):
             axes[r, j].plot(
                 samples["time"],
                 np.asarray(samples[quantity])[:, joint],
-                METHOD_STYLES.get(name, "-"),
-                color=METHOD_COLORS.get(name),
+                METHODS[name].line_style,
+                color=METHODS[name].colour,
                 lw=1.6,
                 label=label,
             )

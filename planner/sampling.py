@@ -56,7 +56,10 @@ EXACT_LIMIT = 2.0**53
 
 def decimal_parts(value: float) -> tuple[int, int]:
     """(digits, places): the shortest decimal of value (its repr) as the integer digits / 10**places, places >= 0."""
-    text = repr(float(value))  # a numpy float's repr names its type
+    value = float(value)  # a numpy float's repr names its type
+    if value.is_integer() and abs(value) < 1e16:  # repr "123.0" (from 1e16 on it has an exponent)
+        return int(value), 0
+    text = repr(value)
     if "e" not in text:  # 1e-4 <= |value| < 1e16: "123.45", "0.3", "2.0"
         whole, _, fraction = text.partition(".")
         if fraction == "0":

@@ -1,6 +1,7 @@
-"""The building blocks of the request models (pydantic v2): number types, joint values, limits, and
-``Problem``, the fields and rules every family shares. Each family's own model lives in its file
-(``planner.families``), and the union of them, discriminated by ``method``, is ``planner.families.PlanProblem``.
+"""The request schema (pydantic v2): limits, and ``Problem``, the fields and rules every family shares (the number
+and joint-value types are ``planner.types``; the output options ``planner.formats.OutputOptions``, flat here). Each
+family's own model lives in its file (``planner.families``), and the union of them, discriminated by ``method``, is
+``planner.families.PlanProblem``.
 
 The models validate everything a problem can get wrong, with messages that name the field and the rule,
 and leave normalized numpy arrays behind (``problem.knot_times``, ``problem.knot_positions``, ...), so the families
@@ -13,122 +14,20 @@ to every joint. Joints are numbered from 0.
 
 from __future__ import annotations
 
-import contextlib
-import contextvars
-import math
-import unicodedata
-from collections.abc import Iterator
-from operator import sub
+import functools
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Field, Strict, Tag, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from .caps import CAPS
 from .errors import InvalidProblem
+from .formats import OUTPUT_FIELDS, OutputOptions
 from .limits import POSITION, QUANTITIES
-
-Number = Annotated[
-    float,
-    Strict(),
-    AllowInfNan(False),
-    Field(ge=-CAPS.max_abs_value, le=CAPS.max_abs_value, description="A finite number (not a string or boolean)."),
-]
-PositiveNumber = Annotated[float, Strict(), AllowInfNan(False), Field(gt=0, le=CAPS.max_abs_value, description="A finite number > 0.")]
-
-
-def _number_or_list(value: Any) -> str:
-    return "list" if isinstance(value, list) else "number"
-
-
-JointVector = Annotated[list[Number], Field(min_length=1, max_length=CAPS.max_joints)]
-JointValues = Annotated[
-    Annotated[Number, Tag("number")] | Annotated[JointVector, Tag("list")],
-    Discriminator(_number_or_list),
-    Field(description="One number for one joint (or for every joint), or a list with one number per joint."),
-]
-PositiveJointValues = Annotated[
-    Annotated[PositiveNumber, Tag("number")] | Annotated[list[PositiveNumber], Field(min_length=1, max_length=CAPS.max_joints), Tag("list")],
-    Discriminator(_number_or_list),
-]
-StrictInt = Annotated[int, Strict()]
+from .types import Number, PositiveJointValues, broadcast, check_times, joint_rows, rule_error
 
 _object_setattr = object.__setattr__  # sets the private slot without BaseModel.__setattr__
-
-
-UNPRINTABLE_CATEGORIES = frozenset({"Cc", "Cf", "Cs", "Zl", "Zp"})
-"""Unicode categories refused in joint names: controls (tab, NUL, CR, LF...), format characters (bidirectional
-overrides, zero-width marks), lone surrogates, and the line and paragraph separators (U+2028, U+2029)."""
-
-
-def rule_error(kind: str, message: str) -> PydanticCustomError:
-    """A validation error of a cross-field rule: kind is its machine-readable type, message names the field and the rule."""
-    return PydanticCustomError(kind, message)
-
-
-def joint_rows(field: str, entries: list) -> np.ndarray:
-    """A list of validated joint values (numbers, or lists of equal length) as an (N, dof) array."""
-    try:
-        rows = np.array(entries, dtype=float)
-    except ValueError:  # numpy refuses ragged input: say which entry breaks the shape
-        raise _ragged(field, entries) from None
-    return rows[:, None] if rows.ndim == 1 else rows
-
-
-def _ragged(field: str, entries: list) -> PydanticCustomError:
-    """The error for joint values that mix numbers and lists, or lists of different lengths."""
-    scalar = [not isinstance(e, list) for e in entries]
-    if any(scalar):
-        first = scalar.index(not scalar[0])
-        return rule_error(
-            "joint_count", f"{field}: entries mix numbers and lists ({field}[0] and {field}[{first}]); use lists of one value per joint everywhere"
-        )
-    dof = len(entries[0])
-    i, e = next((i, e) for i, e in enumerate(entries) if len(e) != dof)
-    return rule_error("joint_count", f"{field}[{i}] has {len(e)} joint values but {field}[0] has {dof}; every entry needs one value per joint")
-
-
-def check_joint_count(field: str, value: Any, dof: int) -> None:
-    """A joint-valued field must be a number or a list of dof numbers."""
-    if isinstance(value, list) and len(value) != dof:
-        raise rule_error("joint_count", f"{field} has {len(value)} joint values but the problem has {dof} joints")
-
-
-def broadcast(field: str, value: Any, dof: int) -> np.ndarray:
-    """A joint-valued field as a (dof,) array: a number applies to every joint, a list needs dof entries."""
-    if isinstance(value, list):
-        check_joint_count(field, value, dof)
-        return np.asarray(value, dtype=float)
-    return np.array((float(value),) * dof)  # np.full costs twice as much for a few joints
-
-
-def check_times(times: list[float]) -> np.ndarray:
-    """Times as an (N,) array, strictly increasing, no interval below min_interval_fraction of the duration."""
-    array = np.array(times, dtype=float)
-    n = len(times)
-    if n > 32:  # numpy's smallest step: its call overhead pays off from a few dozen times on
-        smallest = float((array[1:] - array[:-1]).min())
-    elif n > 1:
-        smallest = min(map(sub, times[1:], times))
-    else:
-        smallest = math.inf  # one time: nothing to order
-    duration = times[-1] - times[0]
-    shortest = CAPS.min_interval_fraction * duration
-    if not (smallest > 0 and smallest >= shortest):
-        steps = [b - a for a, b in zip(times, times[1:])]
-        i = next((i for i, step in enumerate(steps) if step <= 0), None)
-        if i is not None:
-            raise rule_error(
-                "times_order", f"times must be strictly increasing: times[{i + 1}]={float(times[i + 1])!r} <= times[{i}]={float(times[i])!r}"
-            )
-        i = next(i for i, step in enumerate(steps) if step < shortest)
-        raise rule_error(
-            "times_spacing",
-            f"times[{i + 1}]-times[{i}]={float(steps[i])!r} is too close: every interval must be at least "
-            f"{CAPS.min_interval_fraction:g} of the duration {float(duration)!r}",
-        )
-    return array
 
 
 def _pair_or_pairs(value: Any) -> str:
@@ -192,35 +91,13 @@ ROBOT_DESCRIPTION = (
 )
 
 
-_URDF_DEFERRED: contextvars.ContextVar[bool] = contextvars.ContextVar("planner_urdf_builds_deferred", default=False)
-
-
-@contextlib.contextmanager
-def urdf_builds_deferred() -> Iterator[None]:
-    """Within this context (and the threads started from it, which copy ``contextvars``), a URDF robot is never built:
-    a request model validates its spec's shape and size only and leaves the robot pending (``Problem.robot_pending``:
-    the joint count, the robot's limits and every rule that reads them are checked where the body is validated again,
-    in a solver worker), and ``planner.robots.robot_from_spec`` refuses it. The HTTP server serves every request in
-    it: untrusted model text reaches Pinocchio's native parser in a solver worker only, never in the server process."""
-    token = _URDF_DEFERRED.set(True)
-    try:
-        yield
-    finally:
-        _URDF_DEFERRED.reset(token)
-
-
-def urdf_deferred() -> bool:
-    """True where URDF builds are deferred (``urdf_builds_deferred``)."""
-    return _URDF_DEFERRED.get()
-
-
 def defers_robot(spec: Any) -> bool:
-    """True if the validated robot spec is a URDF and URDF builds are deferred here."""
-    if not _URDF_DEFERRED.get() or spec is None:
+    """True if the validated robot spec is a URDF and URDF builds are deferred here (``planner.robots.urdf_builds_deferred``)."""
+    if spec is None:
         return False
-    from .robots.schema import URDFRobotSpec  # loaded already: the spec is one of its models
+    from .robots.schema import URDFRobotSpec, urdf_deferred  # loaded already: the spec is one of its models
 
-    return isinstance(spec, URDFRobotSpec)
+    return urdf_deferred() and isinstance(spec, URDFRobotSpec)
 
 
 def robot_model(spec):
@@ -260,6 +137,31 @@ def robot_limits(robot, dof: int, limits: dict[str, np.ndarray], position_bounds
     return {q: merged[q] for q in QUANTITIES if q in merged}, position_bounds, sources
 
 
+_SAMPLES, _SAMPLE_PERIOD, _DURATION_ROUNDING, _BASIS, _PROFILE_FORMAT, _JOINT_NAMES = (
+    OUTPUT_FIELDS[name] for name in ("samples", "sample_period", "duration_rounding", "basis", "profile_format", "joint_names")
+)
+
+
+BOUNDARY_FIELDS = {"start_velocity": ("start", 1), "end_velocity": ("end", 1), "start_acceleration": ("start", 2), "end_acceleration": ("end", 2)}
+"""The flat boundary-value fields of the families, and the (end, order) each gives (Problem.boundary_derivatives)."""
+BOUNDARY_STATES = (("start", "start"), ("end", "goal"))
+"""The boundary-state fields (a state model with velocity and acceleration) of the families, and the end each gives."""
+
+
+@functools.cache
+def _boundary_conventions(model: type) -> tuple[bool, tuple, tuple, bool]:
+    """Which of the boundary conventions a request model has, looked up once per model (Problem.boundary_derivatives runs on
+    every plan, and a missing attribute of a pydantic model class costs its metaclass's __getattr__): (its own
+    boundary_state(), the (end, field) of BOUNDARY_STATES it has, the fields of BOUNDARY_FIELDS it has, a ``boundary`` field)."""
+    fields = model.model_fields
+    return (
+        callable(getattr(model, "boundary_state", None)),
+        tuple((end, field) for end, field in BOUNDARY_STATES if field in fields),
+        tuple(field for field in BOUNDARY_FIELDS if field in fields),
+        "boundary" in fields,
+    )
+
+
 class Problem(BaseModel):
     """Fields common to every family.
 
@@ -272,59 +174,18 @@ class Problem(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     limits: Limits | None = Field(None, description="Joint limits to check against (and to scale time to).")
-    samples: StrictInt | None = Field(
-        None, ge=2, le=CAPS.max_samples, description="Number of evenly spaced sample instants, both ends included (default 101)."
-    )
-    sample_period: PositiveNumber | None = Field(None, description="Sample every this many seconds instead (the end is always included).")
-    duration_rounding: Literal["none", "up_to_period"] = Field(
-        "none",
-        description="up_to_period (with sample_period): stretch the duration to a whole number of periods by exact uniform time scaling "
-        "(after time_scaling 'apply'), so that every sample step is exactly one period; none: keep the duration (the last step may be shorter).",
-    )
-    basis: Literal["local", "normalized", "absolute"] = Field(
-        "local",
-        description="Power basis of the returned coefficients: local (t - t_i), normalized ((t - t_i)/h_i) or absolute (t).",
-    )
+    # the output options, declared once (planner.formats.OutputOptions), flat here at their places on the wire
+    samples: _SAMPLES.annotation = _SAMPLES
+    sample_period: _SAMPLE_PERIOD.annotation = _SAMPLE_PERIOD
+    duration_rounding: _DURATION_ROUNDING.annotation = _DURATION_ROUNDING
+    basis: _BASIS.annotation = _BASIS
     time_scaling: Literal["report", "apply", "none"] | None = Field(
         None,
         description="Uniform time scaling to the limits: report the factor (default with limits), apply it, or none.",
     )
-    profile_format: Literal["columns", "ros", "ros2"] = Field(
-        "columns",
-        description="columns: samples as time/position/velocity/acceleration/jerk rows; ros2: trajectory_msgs/msg/JointTrajectory JSON "
-        "(joint_names, points with time_from_start {sec, nanosec}); ros: the same points (the earlier name).",
-    )
-    joint_names: Annotated[list[Annotated[str, Field(min_length=1, max_length=64)]], Field(max_length=CAPS.max_joints)] | None = Field(
-        None,
-        description="Names of the joints (default joint_0, joint_1, ...), used by profile_format 'ros'/'ros2' and the CSV header; "
-        "each used once, printable (no control, format or line-separator character).",
-    )
+    profile_format: _PROFILE_FORMAT.annotation = _PROFILE_FORMAT
+    joint_names: _JOINT_NAMES.annotation = _JOINT_NAMES
     robot: Any = Field(None, description=ROBOT_DESCRIPTION, json_schema_extra={"type": ["string", "object", "null"]})
-
-    @field_validator("joint_names")
-    @classmethod
-    def _joint_names(cls, names: list[str] | None) -> list[str] | None:
-        """Each name printable (no control, format or line-separator character) and used once."""
-        if names is None:
-            return None
-        seen: dict[str, int] = {}
-        for index, name in enumerate(names):
-            bad = next((c for c in name if unicodedata.category(c) in UNPRINTABLE_CATEGORIES), None)
-            if bad is not None:
-                label = unicodedata.name(bad, "")
-                raise rule_error(
-                    "joint_name_character",
-                    f"joint_names[{index}] holds the unprintable character U+{ord(bad):04X}{f' ({label})' if label else ''}, "
-                    "a control, format or line-break character: give names of printable characters (letters, digits, spaces, punctuation)",
-                )
-            if name in seen:
-                raise rule_error(
-                    "joint_name_repeated",
-                    f"joint_names[{index}] {name!r} repeats joint_names[{seen[name]}]: a JointTrajectory names each joint once; "
-                    "give every joint its own name",
-                )
-            seen[name] = index
-        return names
 
     @field_validator("robot", mode="before")
     @classmethod
@@ -383,6 +244,11 @@ class Problem(BaseModel):
         return self.__pydantic_private__.get("_robot_pending", False)
 
     @property
+    def output(self) -> OutputOptions:
+        """The output options of this request (samples, sample_period, duration_rounding, basis, profile_format, joint_names)."""
+        return OutputOptions.model_construct(**{name: getattr(self, name) for name in OUTPUT_FIELDS})
+
+    @property
     def robot_model(self):
         """The planner.robots.Robot of ``robot``, or None."""
         return None if self.robot is None else robot_model(self.robot)
@@ -397,25 +263,24 @@ class Problem(BaseModel):
         these values into its first and last knot and sample (``planner.plan.exact_states``)."""
         dof = self.dof
         given = {}
-        names = {"start_velocity": ("start", 1), "end_velocity": ("end", 1), "start_acceleration": ("start", 2), "end_acceleration": ("end", 2)}
-        states = getattr(self, "boundary_state", None)
-        if callable(states):
-            for field, value in states().items():
-                if field in names and value is not None:
-                    given[names[field]] = np.asarray(value, dtype=float)
+        own_state, states, values, has_boundary = _boundary_conventions(type(self))
+        if own_state:
+            for field, value in self.boundary_state().items():
+                if field in BOUNDARY_FIELDS and value is not None:
+                    given[BOUNDARY_FIELDS[field]] = np.asarray(value, dtype=float)
             return given
-        for end, field in (("start", "start"), ("end", "goal")):
-            state = getattr(self, field, None)
+        for end, field in states:
+            state = getattr(self, field)
             if isinstance(state, BaseModel):
                 for order, name in ((1, "velocity"), (2, "acceleration")):
                     value = getattr(state, name, None)
                     if value is not None:
                         given[end, order] = broadcast(f"{field}.{name}", value, dof)
-        for field, key in names.items():
-            value = getattr(self, field, None) if field in type(self).model_fields else None
+        for field in values:
+            value = getattr(self, field)
             if value is not None:
-                given[key] = broadcast(field, value, dof)
-        boundary = getattr(self, "boundary", None)
+                given[BOUNDARY_FIELDS[field]] = broadcast(field, value, dof)
+        boundary = self.boundary if has_boundary else None
         if boundary in ("natural", "periodic"):  # cubic spline: no end velocity is given; natural ends have zero acceleration
             given = {key: value for key, value in given.items() if key[1] != 1}
             if boundary == "natural":

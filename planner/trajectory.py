@@ -20,6 +20,8 @@ from math import comb, factorial
 
 import numpy as np
 
+from .trajectory_kernels import knot_state_values, largest_linear_candidates, sampled_values
+
 BASES = ("normalized", "local", "absolute")
 END_SLACK = 1e-12  # times within END_SLACK * duration outside the ends count as inside (rounding of t)
 
@@ -181,17 +183,17 @@ class PiecewisePolynomial:
         return values
 
     def sample(self, times: np.ndarray, orders: int) -> np.ndarray:
-        """evaluate_orders for sample times (T,) made within the breaks (the range check is skipped)."""
-        return self._evaluate(*self._locate(times), orders)
+        """evaluate_orders for sample times (T,) made within the breaks (the range check is skipped): every response's
+        samples, in one compiled pass (sampled_values: the same operations as _locate and _evaluate)."""
+        stack = self._powers_first()
+        out = np.zeros((orders, times.size, self.dof))  # derivatives above the degree stay zero
+        sampled_values(stack, self.breaks, self._spans, np.ascontiguousarray(times, dtype=float), out)
+        return out
 
     def knot_states(self, orders: int) -> np.ndarray:
         """(orders, m+1, dof): derivatives 0..orders-1 at every break (right segment; the last from the left)."""
-        stack = self._powers_first()
-        n = stack.shape[0]
-        states = np.zeros((orders, self.segment_count + 1, self.dof))
-        used = min(orders, n)
-        states[:used, :-1] = stack[0, :used]
-        stack[:, :used, -1].sum(axis=0, out=states[:used, -1])
+        states = np.zeros((orders, self.segment_count + 1, self.dof))  # derivatives above the degree stay zero
+        knot_state_values(self._powers_first(), states)
         return states
 
     def knot_values(self, derivative: int) -> np.ndarray:
@@ -210,17 +212,15 @@ class PiecewisePolynomial:
         if len(orders) > 1 and self.coefficients.size > 16384:  # large: separate passes beat a padded one
             parts = [self.peaks((r,)) for r in orders]
             return np.concatenate([v for v, _ in parts]), np.concatenate([t for _, t in parts])
-        values, tau = self._candidates(orders)  # (R, k, m, dof)
-        count, k, m, dof = values.shape
-        best = np.abs(values).transpose(0, 2, 1, 3).reshape(count, m * k, dof).argmax(axis=1)  # segment-major: earliest first
-        segment, slot = np.divmod(best, k)  # (R, dof)
-        index = slot * (m * dof)  # flat places in (R, k, m, dof): take is cheaper than fancy indexing
-        index += segment * dof
-        index += _offsets(count, k * m * dof, dof)
-        times = tau.take(index)
-        times *= self.intervals.take(segment)
-        times += self.breaks.take(segment)
-        return values.take(index), times
+        n = self._powers_first().shape[0]
+        if n - 3 <= min(orders) and max(orders) < n:  # every root a linear one: a cubic's velocity, acceleration, jerk
+            # a cubic spline's peaks on every plan: the candidates, their values and the choice in one compiled pass, the
+            # same operations as the numpy path's (numpy's per-call cost dominates at a few segments and joints)
+            value, times = np.empty((len(orders), self.dof)), np.empty((len(orders), self.dof))
+            largest_linear_candidates(self._stack, _order_array(orders), max(1, n - min(orders)), self.breaks, self.intervals, value, times)
+            return value, times
+        values, tau = self._candidates(orders)
+        return _largest_candidates(values, tau, self.breaks, self.intervals)
 
     def segment_extremes(self, order: int) -> tuple[np.ndarray, np.ndarray]:
         """Candidate values of d^order q/dt^order in every segment and their tau: two (m, dof, k) arrays.
@@ -231,10 +231,10 @@ class PiecewisePolynomial:
         return values[0].transpose(1, 2, 0), tau[0].transpose(1, 2, 0)
 
     def _candidates(self, orders: tuple) -> tuple[np.ndarray, np.ndarray]:
-        """(R, k, m, dof) candidate values of d^r q/dt^r for each r in orders, and their tau.
+        """(R, k, m, dof) candidate values of d^r q/dt^r for each r in orders, and their tau (_candidate_tau).
 
-        Per order, the roots of the next derivative come from a formula for its exact degree; the orders
-        then share one padded evaluation (padding repeats tau = 0)."""
+        The orders share one padded evaluation: the coefficients of the widest derivative asked for, zero above each
+        derivative's degree (padding repeats tau = 0)."""
         stack = self._powers_first()
         n = stack.shape[0]
         m, dof = self.segment_count, self.dof
@@ -246,18 +246,27 @@ class PiecewisePolynomial:
             for i, r in enumerate(orders):
                 if r < n:
                     p[:, i] = stack[:width, r]
+        tau = self._candidate_tau(orders)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            values = horner(p[:, :, None], tau)  # (width, R, 1, m, dof) at (R, k, m, dof)
+        return values, tau
+
+    def _candidate_tau(self, orders: tuple) -> np.ndarray:
+        """(R, k, m, dof) the candidate tau of d^r q/dt^r for each r in orders: 0, 1 and the real roots in [0, 1] of the
+        next derivative (a missing root repeats an end, padding repeats 0), per order from a formula for its exact degree."""
+        stack = self._powers_first()
+        n = stack.shape[0]
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             roots = [
                 _unit_roots(stack[: n - r - 1, r + 1], missing=0.0) if n - r > 2 else None for r in orders
             ]  # derivative r + 1 has the roots (in tau) of d/dtau of derivative r
-            k = 2 + max((0 if x is None else x.shape[0]) for x in roots)
-            tau = np.zeros((len(orders), k, m, dof))
-            tau[:, 1] = 1.0
-            for i, x in enumerate(roots):
-                if x is not None:
-                    tau[i, 2 : 2 + x.shape[0]] = x
-            values = horner(p[:, :, None], tau)  # (width, R, 1, m, dof) at (R, k, m, dof)
-        return values, tau
+        k = 2 + max((0 if x is None else x.shape[0]) for x in roots)
+        tau = np.zeros((len(orders), k, self.segment_count, self.dof))
+        tau[:, 1] = 1.0
+        for i, x in enumerate(roots):
+            if x is not None:
+                tau[i, 2 : 2 + x.shape[0]] = x
+        return tau
 
     def peak(self, derivative: int) -> tuple[np.ndarray, np.ndarray]:
         """Signed value at max |d^derivative q/dt^derivative| per joint and its instant: two (dof,) arrays."""
@@ -383,6 +392,29 @@ class PiecewisePolynomial:
             degree = "degrees=" + "-".join(map(str, shown))
         rule = ", extrapolate=True" if self.extrapolate else ""
         return f"PiecewisePolynomial(segments={self.segment_count}, dof={self.dof}, {degree}, t=[{self.start_time:.6g}, {self.end_time:.6g}]{rule})"
+
+
+def _largest_candidates(values: np.ndarray, tau: np.ndarray, breaks: np.ndarray, intervals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per order and joint the candidate of largest |value| (values, tau (R, k, m, dof)), segment-major (ties go to the
+    earliest segment): its signed value and its instant breaks[s] + tau h_s [s], two (R, dof) arrays."""
+    count, k, m, dof = values.shape
+    best = np.abs(values).transpose(0, 2, 1, 3).reshape(count, m * k, dof).argmax(axis=1)  # segment-major: earliest first
+    segment, slot = np.divmod(best, k)  # (R, dof)
+    index = slot * (m * dof)  # flat places in (R, k, m, dof): take is cheaper than fancy indexing
+    index += segment * dof
+    index += _offsets(count, k * m * dof, dof)
+    times = tau.take(index)
+    times *= intervals.take(segment)
+    times += breaks.take(segment)
+    return values.take(index), times
+
+
+@lru_cache(maxsize=64)
+def _order_array(orders: tuple) -> np.ndarray:
+    """The orders as an int array (read-only, shared)."""
+    array = np.array(orders, dtype=np.int64)
+    array.flags.writeable = False
+    return array
 
 
 @lru_cache(maxsize=16)

@@ -14,7 +14,7 @@ import functools
 import os
 import time
 
-import planner.batching
+from planner.batch import items
 
 HOLD_FILE_ENV = "PLANNER_TEST_HOLD_FILE"
 """The environment variable naming the hold file (its text: the first input line number to hold, e.g. ``6001``)."""
@@ -58,7 +58,8 @@ def held(run_chunk, hold_file: str):
 
 
 def dask_setup(worker) -> None:
-    """Called by ``dask worker`` in each worker process: wrap ``planner.batching.run_chunk`` when a hold file is named."""
+    """Called by ``dask worker`` in each worker process: wrap ``planner.batch.items.run_chunk`` (the module the client's
+    pickled reference names) when a hold file is named."""
     hold_file = os.environ.get(HOLD_FILE_ENV)
     if hold_file:
-        planner.batching.run_chunk = held(planner.batching.run_chunk, hold_file)
+        items.run_chunk = held(items.run_chunk, hold_file)

@@ -21,13 +21,13 @@ START_TIMEOUT_S = 60
 SLEEP_ROUTE_SERVE = """
 import sys
 
-import api.workers
-
-api.workers.PRELOAD.append("tests.held_batch")  # the solver workers hold batch chunks of 'hold-the-worker' items
 import api.app
+from tests.held_batch import HELD_TASKS
 from tests.slow_app import with_sleep_route
 
-with_sleep_route(api.app.app)  # one uvicorn process imports api.app:app from here: the object with the route
+# one uvicorn process imports api.app:app from here: the object with the route; its solver workers hold batch chunks of
+# 'hold-the-worker' items (HELD_TASKS)
+with_sleep_route(api.app.app, HELD_TASKS)
 from api.cli import main
 
 sys.exit(main(sys.argv[1:]))

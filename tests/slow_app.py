@@ -3,7 +3,7 @@
 A test that needs a request past its deadline must not rely on a body being heavy enough on this machine today (a
 "heavy" min-time finished inside a 1 s deadline on a quiet machine, and an hour later took 4 s on a loaded one). It
 sends ``POST /test-only/sleep`` instead: a route added to a real app that runs the solver pool's ``sleep`` task
-(``api.workers._sleep``, a task that exists for these tests) through the same dependency as the real routes
+(``tests.pool_faults.sleep``, added to the app's task table here: never shipped) through the same dependency as the real routes
 (``api.deps.WorkerRun``: deadline from arrival, bounded queue, cancelled on disconnect, the pool's 503s mapped by
 ``api.errors``). Asked for ``SLEEP_PAST_ANY_DEADLINE_S``, it holds a worker far past every deadline the tests set.
 
@@ -13,14 +13,16 @@ sends ``POST /test-only/sleep`` instead: a route added to a real app that runs t
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 from fastapi import APIRouter, FastAPI, Query
 
-from api.app import create_app
+from api.app import create_app, new_pool
 from api.deps import WorkerRunDep
+from api.pool import EXPIRY_GRACE_S
 from api.settings import Settings
-from api.workers import EXPIRY_GRACE_S
+from api.tasks import TASKS
+from tests.pool_faults import FAULT_TASKS
 
 SLEEP_ROUTE = "/test-only/sleep"
 SLEEP_PAST_ANY_DEADLINE_S = 600.0
@@ -42,8 +44,14 @@ async def sleep_in_a_worker(run_in_worker: WorkerRunDep, seconds: float = Query(
     return {"slept_s": await run_in_worker("sleep", seconds)}
 
 
-def with_sleep_route(app: FastAPI) -> FastAPI:
-    """``app`` with ``POST /test-only/sleep?seconds=S`` added (it keeps the app's own dependencies, e.g. the warm-up wait)."""
+def with_sleep_route(app: FastAPI, tasks: Mapping | None = None) -> FastAPI:
+    """``app`` with ``POST /test-only/sleep?seconds=S`` added (it keeps the app's own dependencies, e.g. the warm-up wait), its
+    solver pools running the fault tasks (``tests.pool_faults.FAULT_TASKS``) and ``tasks`` besides (or instead of) its own.
+
+    Call it before the app serves: its pool, not started yet, is replaced by one with the new table."""
+    app.state.solver_tasks = {**(app.state.solver_tasks or TASKS), **FAULT_TASKS, **(tasks or {})}
+    app.state.solver_pool.close()
+    app.state.solver_pool = new_pool(app.state.settings, app.state.solver_tasks)
     app.include_router(router)
     return app
 

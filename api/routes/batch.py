@@ -10,10 +10,10 @@ before planning), else its index in ``items``.
 Where it runs:
 
 - **Solver workers** (the default). The items are cut into chunks, ``CHUNKS_PER_WORKER`` per solver worker (more
-  when a chunk would pass ``MAX_CHUNK_ITEMS``); each chunk is one task of the pool, ``planner.batching.run_chunk``,
+  when a chunk would pass ``MAX_CHUNK_ITEMS``); each chunk is one task of the pool, ``planner.batch.run_chunk``,
   which plans and encodes its items in the worker. The batch keeps one chunk per worker in flight, so every
   worker is busy and the requests of other clients still get a worker between two chunks.
-- **A Dask cluster** when ``PLANNER_DASK_SCHEDULER`` names a scheduler: ``planner.batching.batch`` on it.
+- **A Dask cluster** when ``PLANNER_DASK_SCHEDULER`` names a scheduler: ``planner.batch`` on it.
 
 The request deadline (``PLANNER_REQUEST_DEADLINE_S``, counted from the request's arrival) is the whole batch's.
 Items not planned by then come back as errors of type ``not_run``, and the answer is 200 with every item that
@@ -25,9 +25,9 @@ up, the Dask scheduler cannot be reached or has no worker, or the first chunks a
 
 Request-level 422 (the whole batch refused, naming the field and the rule): a bad ``kind`` or ``fields``,
 ``items`` not a list or longer than ``PLANNER_MAX_BATCH_ITEMS`` (bigger jobs: ``planner batch IN.jsonl
-OUT.jsonl``), an ``id`` that is neither a string of at most ``planner.batching.MAX_ID_CHARS`` (256)
+OUT.jsonl``), an ``id`` that is neither a string of at most ``planner.batch.MAX_ID_CHARS`` (256)
 characters nor a 64-bit integer, two items of one id (two equal ``id`` values, or an integer ``id`` equal to
-the index of an item without one: the rule of ``planner batch``, ``planner.batching.IdCheck``), an item that
+the index of an item without one: the rule of ``planner batch``, ``planner.batch.IdCheck``), an item that
 is no JSON object, a non-finite number (NaN, Infinity) or a lone surrogate anywhere, nesting deeper than
 ``MAX_ITEM_DEPTH``. What is wrong inside one well-formed body (a missing field, lists of different lengths,
 an unknown method) is that item's error, as in ``planner batch``.
@@ -49,19 +49,20 @@ from pydantic import BaseModel, ConfigDict, Field
 from starlette.concurrency import run_in_threadpool
 
 from api.deps import PoolDep, SettingsDep, WorkerRunDep
-from api.schemas import SEED_SPLINE, ErrorResponse
-from api.workers import ARRIVAL_KEY, RequestCancelled, RequestDeadlineExceeded, budget_margin_s
+from api.errors import error_response_doc
+from api.pool import ARRIVAL_KEY, budget_margin_s
+from api.schemas import BATCH_EXAMPLES, ErrorResponse
+from api.tasks import BATCH_CHUNK
 from planner import InvalidProblem, PlannerError, SolverTimeout
-from planner.batching import ChunkOutput, IdCheck, consecutive_pieces, error_json
-from planner.errors import InputCrashedSolver
+from planner.batch import ChunkOutput, IdCheck, consecutive_pieces, error_json
+from planner.errors import InputCrashedSolver, RequestCancelled, RequestDeadlineExceeded
+from planner.kinds import KINDS, Status
 from planner.messages import bounded_text
 
 logger = logging.getLogger("api.batch")
 
 router = APIRouter(prefix="/v1", tags=["batch"])
 
-POOL_TASK = "batch_chunk"
-"""The solver pool's task name of one chunk (``api.workers.TASKS``)."""
 CHUNKS_PER_WORKER = 4
 """Chunks per solver worker: work left for a worker whose chunks are quick while the other's are slow, and a
 quarter of a worker's share lost (at most) when an item past the deadline has its worker killed."""
@@ -79,36 +80,12 @@ CLI_HINT = (
     "for bigger jobs use the command line: `planner batch IN.jsonl OUT.jsonl` (one body per line; "
     "`--scheduler tcp://HOST:8786` runs it on a Dask cluster)"
 )
-NOT_RUN = "not_run"
-BatchKind = Literal["plan", "min-time", "task-plan"]
+NOT_RUN = str(Status.NOT_RUN)
+BatchKind = Literal[tuple(str(kind) for kind, record in KINDS.items() if record.batchable)]
+"""The kinds a batch may run (``planner.kinds.KINDS``, batchable), in the registry's order."""
 
 
 # ---------- the request and the answer ----------
-
-PLAN_FIELDS = ["duration", "time_scaling", "limits_check", "peaks"]
-BATCH_EXAMPLES = {
-    "plan_seed_and_an_invalid_item": {
-        "summary": "Seed 001 spline and one invalid body, summaries only",
-        "description": "Item `seed-001` is planned (duration 3 s; time_scaling factor 1.2324 under its velocity limit); item "
-        "`too-few-positions` has 3 times and 2 positions, so it is an error item naming `positions`; the batch is 200.",
-        "value": {
-            "kind": "plan",
-            "items": [
-                {"id": "seed-001", **SEED_SPLINE},
-                {"id": "too-few-positions", "method": "cubic_spline", "times": [0, 1, 2], "positions": [0, 1]},
-            ],
-            "fields": PLAN_FIELDS,
-        },
-    },
-    "min_time_seed": {
-        "summary": "Seed 001, minimum time by uniform scaling and TOPP-RA",
-        "value": {
-            "kind": "min-time",
-            "items": [{"id": "seed-001", **SEED_SPLINE, "methods": ["uniform_scaling", "toppra"]}],
-            "fields": ["planned_duration", "fastest", "fastest_same_path", "methods"],
-        },
-    },
-}
 
 
 class BatchRequest(BaseModel):
@@ -183,7 +160,7 @@ def _not_finite(value: float) -> str:
 
 def item_problems(items: list) -> list[dict]:
     """The request-level problems of ``items`` [{"loc", "msg", "type"}] (locations inside the body), at most
-    MAX_PROBLEMS + 1: bad or repeated ids (``planner.batching.IdCheck``, the rule of ``planner batch``), non-finite
+    MAX_PROBLEMS + 1: bad or repeated ids (``planner.batch.IdCheck``, the rule of ``planner batch``), non-finite
     numbers, lone surrogates (in strings and keys), too deep nesting."""
     problems: list[dict] = []
     ids = IdCheck(0, lambda index: f"items[{index}]")
@@ -274,8 +251,9 @@ def not_run_lines(chunk: list[tuple[int, Any]], reason: str) -> bytes:
 
 
 @dataclass
-class Tally:
-    """The answer being built: each chunk's JSON lines in input order, and the counts."""
+class BatchAnswer:
+    """The answer of POST /v1/batch being built: each chunk's JSON lines in input order, and the counts (a file
+    batch's report is ``planner.batch.BatchSummary``)."""
 
     parts: list[bytes | None]
     statuses: Counter
@@ -313,7 +291,7 @@ async def isolating_crashes(kind: str, fields, chunk: list, run_in_worker):
     workers died under the chunk), the chunk is halved until that item is alone: it gets the error (422-class, its own),
     and every other item its answer."""
     try:
-        return await run_in_worker(POOL_TASK, kind, fields, chunk)
+        return await run_in_worker(BATCH_CHUNK, kind, fields, chunk)
     except InputCrashedSolver as error:
         if len(chunk) == 1:
             (default, body), item_error = chunk[0], error_json(error)
@@ -334,11 +312,11 @@ async def isolating_crashes(kind: str, fields, chunk: list, run_in_worker):
         )
 
 
-async def on_pool(items: list, kind: str, fields, pool, run_in_worker, deadline: float) -> Tally:
+async def on_pool(items: list, kind: str, fields, pool, run_in_worker, deadline: float) -> BatchAnswer:
     """Every chunk of ``items`` run on the solver pool, one chunk per worker in flight, none sent past ``deadline``
     (monotonic s)."""
     chunks = chunks_of(items, pool.size)
-    tally = Tally([None] * len(chunks), Counter(), Counter())
+    tally = BatchAnswer([None] * len(chunks), Counter(), Counter())
     following = iter(range(len(chunks)))
 
     async def lane() -> None:
@@ -378,11 +356,12 @@ async def on_pool(items: list, kind: str, fields, pool, run_in_worker, deadline:
     return tally
 
 
-def dask_batch(address: str, bodies: list, kind: str, fields, budget_s: float) -> Tally:
-    """``planner.batching.batch`` of ``bodies`` on the Dask scheduler at ``address``, within ``budget_s`` [s]."""
+def dask_batch(address: str, bodies: list, kind: str, fields, budget_s: float) -> BatchAnswer:
+    """``planner.batch`` of ``bodies`` on the Dask scheduler at ``address``, within ``budget_s`` [s]."""
     import distributed
 
-    from planner.batching import ClusterUnavailable, batch
+    from planner.batch import batch
+    from planner.errors import ClusterUnavailable
 
     started = time.monotonic()
     try:
@@ -398,7 +377,7 @@ def dask_batch(address: str, bodies: list, kind: str, fields, budget_s: float) -
                 f"the Dask scheduler at {address} (PLANNER_DASK_SCHEDULER) has no worker; start some with `dask worker {address}`", loc=("scheduler",)
             )
         remaining = max(0.0, budget_s - (time.monotonic() - started))
-        tally = Tally([b""], Counter(), Counter())
+        tally = BatchAnswer([b""], Counter(), Counter())
         lines = []
         for item in batch(bodies, client=client, kind=kind, fields=fields, time_budget_s=remaining):
             lines.append(orjson.dumps(item, option=orjson.OPT_APPEND_NEWLINE))
@@ -417,7 +396,7 @@ def dask_batch(address: str, bodies: list, kind: str, fields, budget_s: float) -
         client.close()
 
 
-async def on_dask(address: str, bodies: list, kind: str, fields, deadline_s: float, deadline: float) -> Tally:
+async def on_dask(address: str, bodies: list, kind: str, fields, deadline_s: float, deadline: float) -> BatchAnswer:
     """``dask_batch`` in a thread, given up (503) if it is not back DASK_GRACE_S after ``deadline`` (monotonic s)."""
     budget = deadline - time.monotonic() - budget_margin_s(deadline_s)
     if budget <= 0:
@@ -440,16 +419,16 @@ async def on_dask(address: str, bodies: list, kind: str, fields, deadline_s: flo
     responses={
         200: {"model": BatchResponse, "description": "Every item in input order; one bad body is one error item, never a failed batch."},
         413: {"model": ErrorResponse, "description": "Request body over the size cap (PLANNER_MAX_BODY_BYTES); bigger jobs: `planner batch`."},
-        422: {
-            "model": ErrorResponse,
-            "description": "The batch as a whole breaks a rule: kind, fields, more items than PLANNER_MAX_BATCH_ITEMS, a bad id, "
+        422: error_response_doc(
+            422,
+            "The batch as a whole breaks a rule: kind, fields, more items than PLANNER_MAX_BATCH_ITEMS, a bad id, "
             "NaN/Infinity, a lone surrogate, too deep nesting.",
-        },
-        503: {
-            "model": ErrorResponse,
-            "description": "Not one item could be planned: the solver queue is full, no worker is up, the deadline passed, or the Dask "
+        ),
+        503: error_response_doc(
+            503,
+            "Not one item could be planned: the solver queue is full, no worker is up, the deadline passed, or the Dask "
             "scheduler (PLANNER_DASK_SCHEDULER) cannot be reached.",
-        },
+        ),
     },
 )
 async def batch(body: BatchBody, request: Request, settings: SettingsDep, pool: PoolDep, run_in_worker: WorkerRunDep) -> Response:
@@ -461,7 +440,7 @@ async def batch(body: BatchBody, request: Request, settings: SettingsDep, pool: 
     request deadline are errors of type `not_run` (the answer is still 200; it is 503 only when no item was planned).
     For bigger jobs, `planner batch IN.jsonl OUT.jsonl` streams any number of bodies through a Dask cluster.
     """
-    from planner.batching import check_request
+    from planner.batch import check_request
 
     check_batch(body, settings)
     fields = await run_in_threadpool(check_request, body.kind, body.fields)  # the first call per kind plans an example

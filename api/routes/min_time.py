@@ -8,39 +8,23 @@ from fastapi import APIRouter, Body, Query, Request, Response
 from pydantic import BaseModel, Field
 
 from api.deps import WorkerRunDep
-from api.responses import NumpyJSONResponse, asks_for_csv, refuse_csv
-from api.schemas import SEED_QUINTIC, SEED_SPLINE, Binding, ErrorResponse
-from planner.families import MethodName
+from api.errors import error_response_doc
+from api.responses import FormatName, NumpyJSONResponse, refuse_format, requested_format
+from api.schemas import MIN_TIME_EXAMPLES, Binding, ErrorResponse
+from api.tasks import task_name
+from planner.families import FamilyName
+from planner.formats import FORMATS
+from planner.kinds import Kind, Status
 from planner.min_time.schema import MIN_TIME_MODELS
 from planner.task.min_time import TaskMinTimeRequest
 
-router = APIRouter(prefix="/v1", tags=["min-time"])
-
-MIN_TIME_EXAMPLES = {
-    "seed_001_cubic_spline": {
-        "summary": "Seed 001 spline, V = 250, A = 1000",
-        "description": "Uniform scaling 3.6973 s; TOPP-RA 2.2396 s certified (its own 2.2394 s at 1000 gridpoints is 0.0066 % over "
-        "the velocity limit between grid points; exact along-path optimum 2.2304 s); Ruckig per segment 2.139 s (leaves the path); "
-        "optimized durations about 2.15 s.",
-        "value": SEED_SPLINE,
-    },
-    "seed_003_quintic_two_joints": {
-        "summary": "Seed 003 RP quintic, per-joint bounds",
-        "description": "Uniform scaling 2.4028 s; straight joint-line optimum 2.0139 s; TOPP-RA 2.0383 s certified (its own 2.0176 s "
-        "is 2.06 % over the acceleration limit at the end); Ruckig state-to-state 2.0111 s.",
-        "value": SEED_QUINTIC,
-    },
-    "seed_001_toppra_500_with_samples": {
-        "summary": "Seed 001, TOPP-RA only at 500 gridpoints, with sampled profiles",
-        "value": {**SEED_SPLINE, "methods": ["uniform_scaling", "toppra"], "toppra": {"gridpoints": 500}, "include_samples": True, "samples": 21},
-    },
-}
+router = APIRouter(prefix="/v1", tags=[str(Kind.MIN_TIME)])
 
 
 class MethodResult(BaseModel):
     """One method's answer. ``ok`` means its profile, rebuilt exactly by the service, is within every given limit."""
 
-    status: Literal["ok", "failed", "not_applicable"]
+    status: Literal[Status.OK.value, Status.FAILED.value, Status.NOT_APPLICABLE.value]
     duration: float | None = Field(None, description="Achieved (verified, certified) duration (s); present when status is ok.")
     solve_time_s: float
     same_path: bool = Field(description="Whether the method keeps the planned geometric path (uniform_scaling, toppra).")
@@ -84,7 +68,7 @@ class Baseline(BaseModel):
 class MinTimeResponse(BaseModel):
     """Exactly what ``planner.min_time.min_time(body)`` returns."""
 
-    method: MethodName
+    method: FamilyName
     dof: int
     start_time: float
     planned_duration: float
@@ -107,11 +91,11 @@ MinTimeBody = Annotated[AnyMinTimeRequest, Body(openapi_examples=MIN_TIME_EXAMPL
     responses={
         200: {"model": MinTimeResponse, "description": "One entry per method; a failing method never fails the request."},
         413: {"model": ErrorResponse, "description": "Request body over the size cap (PLANNER_MAX_BODY_BYTES)."},
-        422: {
-            "model": ErrorResponse,
-            "description": "A field breaks a rule (limits are required), or CSV was asked for (format=csv, Accept: text/csv).",
-        },
-        503: {"model": ErrorResponse, "description": "The request ran past its deadline (the solver worker was stopped)."},
+        422: error_response_doc(
+            422,
+            "A field breaks a rule (limits are required), or CSV was asked for (format=csv, Accept: text/csv).",
+        ),
+        503: error_response_doc(503, "The request ran past its deadline (the solver worker was stopped)."),
     },
 )
 async def min_time(
@@ -119,7 +103,7 @@ async def min_time(
     run_in_worker: WorkerRunDep,
     request: Request,
     format: Annotated[
-        Literal["json", "csv"] | None,
+        FormatName | None,
         Query(description="json (the default). csv is refused with a 422: the comparison is not one table of samples."),
     ] = None,
 ) -> Response:
@@ -131,10 +115,13 @@ async def min_time(
     A task-plan body (`"method": "task_plan"`) asks for the minimum time along its task path: uniform scaling of the
     timing law, and TOPP-RA on the joint path q(s) under the robot's joint limits (ruckig: not_applicable).
     """
-    if asks_for_csv(format, request.headers.get("accept")):  # refused before any work, never answered as JSON instead
-        refuse_csv(format, "POST /v1/min-time", "its methods' durations, ratios and profiles on their own instants are not one table")
+    chosen = requested_format(format, request.headers.get("accept"))
+    if FORMATS[chosen].samples_only:  # refused before any work, never answered as JSON instead
+        refuse_format(
+            chosen, format is not None, "POST /v1/min-time", "its methods' durations, ratios and profiles on their own instants are not one table"
+        )
     if isinstance(body, TaskMinTimeRequest):  # along a task path: uniform scaling and TOPP-RA on q(s)
-        return Response(await run_in_worker("task_min_time", body), media_type="application/json")
+        return Response(await run_in_worker(task_name(Kind.MIN_TIME, of=Kind.TASK_PLAN), body), media_type="application/json")
     if body.robot_pending:  # a URDF robot: the body itself (parsed already), validated in full and its robot built in the worker
-        return Response(await run_in_worker("min_time", await request.json()), media_type="application/json")
-    return Response(await run_in_worker("min_time", body), media_type="application/json")  # JSON bytes
+        return Response(await run_in_worker(task_name(Kind.MIN_TIME), await request.json()), media_type="application/json")
+    return Response(await run_in_worker(task_name(Kind.MIN_TIME), body), media_type="application/json")  # JSON bytes

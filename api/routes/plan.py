@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated
 
 import numpy as np
 import orjson
@@ -11,11 +11,14 @@ from starlette.concurrency import run_in_threadpool
 
 import planner
 from api.deps import SettingsDep, WorkerRunDep
-from api.responses import CSV_MEDIA_TYPE, NumpyJSONResponse, wants_csv
+from api.errors import error_response_doc
+from api.responses import CSV_MEDIA_TYPE, FormatName, NumpyJSONResponse, requested_format
 from api.schemas import CSV_EXAMPLE, PLAN_EXAMPLES, SEED_FOUR_THREE_FOUR, ErrorResponse, PlanResponse
 from api.settings import Settings
-from planner.contract import csv_text
+from api.tasks import task_name
 from planner.families import PlanProblem
+from planner.formats import DEFAULT_FORMAT, FORMATS, PROFILE_FORMATS
+from planner.kinds import Kind
 from planner.sampling import DEFAULT_SAMPLES
 
 router = APIRouter(prefix="/v1", tags=["plan"])
@@ -64,12 +67,12 @@ def runs_in_worker(problem, settings: Settings) -> bool:
             },
         },
         413: {"model": ErrorResponse, "description": "Request body over the size cap (PLANNER_MAX_BODY_BYTES)."},
-        422: {"model": ErrorResponse, "description": "A field breaks a rule, the problem is infeasible, or the solver failed."},
-        503: {
-            "model": ErrorResponse,
-            "description": "The solver ran out of its time budget, the request ran past its deadline, "
+        422: error_response_doc(422, "A field breaks a rule, the problem is infeasible, or the solver failed."),
+        503: error_response_doc(
+            503,
+            "The solver ran out of its time budget, the request ran past its deadline, "
             "or (for a plan run in a solver worker) every worker is busy and the queue is full: retry after Retry-After.",
-        },
+        ),
     },
 )
 async def plan(
@@ -78,7 +81,7 @@ async def plan(
     run_in_worker: WorkerRunDep,
     request: Request,
     format: Annotated[
-        Literal["json", "csv"] | None,
+        FormatName | None,
         Query(description="csv: the samples as text/csv (as `Accept: text/csv`); json: the JSON response whatever Accept says."),
     ] = None,
 ) -> Response:
@@ -90,31 +93,33 @@ async def plan(
     `Accept: text/csv` the answer is the samples only, as CSV: `time [s]`, then position, velocity and
     acceleration per joint (the body's units), every number round-trip exact.
     """
-    csv = format == "csv" or (format is None and wants_csv(request.headers.get("accept")))
-    if csv and problem.profile_format != "columns":
+    chosen = requested_format(format, request.headers.get("accept"))
+    table = None if chosen == DEFAULT_FORMAT else chosen  # a samples-only format (csv), written from the JSON's samples
+    if table is not None and not PROFILE_FORMATS[problem.profile_format].columns:
+        media = FORMATS[table].media_type.partition(";")[0]
         raise planner.InvalidProblem(
-            f"profile_format '{problem.profile_format}' shapes the JSON samples, but CSV was asked for (format=csv or Accept: text/csv), "
-            "whose rows are the sample columns: leave profile_format out (or 'columns'), or ask for JSON",
+            f"profile_format '{problem.profile_format}' shapes the JSON samples, but {table.upper()} was asked for (format={table} or "
+            f"Accept: {media}), whose rows are the sample columns: leave profile_format out (or 'columns'), or ask for JSON",
             loc=("profile_format",),
         )
     if runs_in_worker(problem, settings):  # awaited without a thread; 503 at once when the queue is full
         # a pending URDF robot: the body itself (parsed already, cached by the request), validated in full and built in the worker
-        data = await run_in_worker("plan", await request.json() if problem.robot_pending else problem)  # JSON bytes
-        if csv:
-            return await run_in_threadpool(_csv_response, orjson.loads(data)["samples"], problem)
+        data = await run_in_worker(task_name(Kind.PLAN), await request.json() if problem.robot_pending else problem)  # JSON bytes
+        if table is not None:
+            return await run_in_threadpool(_table_response, table, orjson.loads(data), problem)
         return Response(data, media_type="application/json")
-    return await run_in_threadpool(_solve_here, problem, csv)  # a cheap plan: never behind the solver workers
+    return await run_in_threadpool(_solve_here, problem, table)  # a cheap plan: never behind the solver workers
 
 
-def _solve_here(problem, csv: bool = False) -> Response:
+def _solve_here(problem, table: str | None = None) -> Response:
     """Solve and serialize in the server process (a thread of the server's pool)."""
     body = planner.solve_problem(problem)
-    if csv:
-        return _csv_response(body["samples"], problem)
+    if table is not None:
+        return _table_response(table, body, problem)
     return NumpyJSONResponse(body)
 
 
-def _csv_response(samples: dict, problem) -> Response:
-    """The column samples as text/csv, joints named as the body names them."""
-    names = problem.joint_names or [f"joint_{j}" for j in range(problem.dof)]
-    return Response(csv_text(samples, names), media_type=CSV_MEDIA_TYPE)
+def _table_response(name: str, body: dict, problem) -> Response:
+    """The response's column samples in format ``name`` (planner.formats.FORMATS: csv), joints named as the body names them."""
+    output = FORMATS[name]
+    return Response(output.encode(body, problem.output.names(problem.dof)), media_type=output.media_type)

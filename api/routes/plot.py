@@ -18,10 +18,12 @@ from pydantic import TypeAdapter
 from starlette.concurrency import run_in_threadpool
 
 from api.deps import WorkerRunDep
+from api.errors import error_response_doc
 from api.schemas import PLAN_EXAMPLES, SEED_QUINTIC, SEED_SPLINE, ErrorResponse
+from api.tasks import PLOTTED_KINDS, task_name
 from planner.families import PlanProblem
-from planner.min_time.schema import MinTimeRequest, parse_min_time
-from planner.plan import parse_problem
+from planner.kinds import KINDS, Kind
+from planner.min_time.schema import MinTimeRequest
 
 router = APIRouter(prefix="/v1", tags=["plot"])
 
@@ -35,6 +37,8 @@ PLOT_EXAMPLES = {
     "seed_003_min_time": {"summary": "Seed 003 quintic, for ?kind=min-time", "value": SEED_QUINTIC},
 }
 
+PlottedKind = Literal[tuple(str(kind) for kind in PLOTTED_KINDS)]
+"""``?kind=``: the kind of the body, one of ``api.tasks.PLOTTED_KINDS`` (plan, min-time)."""
 PLOT_BODY_DESCRIPTION = "kind=plan: a /v1/plan body. kind=min-time: a /v1/min-time body (limits required; samples are chosen by the plot)."
 PlotBody = Annotated[dict[str, Any], Body(description=PLOT_BODY_DESCRIPTION, openapi_examples=PLOT_EXAMPLES)]
 """Parsed as a JSON object here; validated by kind in the route (see the module's docstring)."""
@@ -61,11 +65,11 @@ PLOT_BODY_SCHEMA = {
     responses={
         200: {"content": {"image/png": {}, "image/svg+xml": {}}, "description": "The figure."},
         413: {"model": ErrorResponse, "description": "Request body over the size cap (PLANNER_MAX_BODY_BYTES)."},
-        422: {"model": ErrorResponse, "description": "The body breaks a rule of its endpoint, or an option is unknown."},
-        503: {
-            "model": ErrorResponse,
-            "description": "The request ran past its deadline (the plotting worker was stopped), or the plotting queue is full.",
-        },
+        422: error_response_doc(422, "The body breaks a rule of its endpoint, or an option is unknown."),
+        503: error_response_doc(
+            503,
+            "The request ran past its deadline (the plotting worker was stopped), or the plotting queue is full.",
+        ),
     },
     openapi_extra={"requestBody": {"required": True, "content": {"application/json": {"schema": PLOT_BODY_SCHEMA}}}},
 )
@@ -73,15 +77,13 @@ async def plot(
     body: PlotBody,
     run_in_worker: WorkerRunDep,
     format: Annotated[Literal["png", "svg"], Query(description="Image format.")] = "png",
-    kind: Annotated[
-        Literal["plan", "min-time"], Query(description="plan: position/velocity/acceleration; min-time: the methods' profiles.")
-    ] = "plan",
+    kind: Annotated[PlottedKind, Query(description="plan: position/velocity/acceleration; min-time: the methods' profiles.")] = str(Kind.PLAN),
     jerk: Annotated[bool, Query(description="kind=plan: add a jerk panel.")] = False,
 ) -> Response:
     """Position, velocity and acceleration (jerk on request) per joint, knots marked, limits dashed, exact peaks labelled;
     with `time_scaling` the planned and the uniformly scaled motion overlaid. `kind=min-time` overlays the velocity
     (and, up to 3 joints, acceleration) profiles of the min-time methods."""
     # validated here first (in a thread: a large body takes a while): a bad body gets its 422 without the process hop
-    await run_in_threadpool(parse_min_time if kind == "min-time" else parse_problem, body)
-    data = await run_in_worker("plot", kind, body, format, jerk)  # matplotlib loads in the worker only
+    await run_in_threadpool(KINDS[Kind(kind)].parser(), body)
+    data = await run_in_worker(task_name(Kind.PLOT), Kind(kind), body, format, jerk)  # matplotlib loads in the worker only
     return Response(content=data, media_type=MEDIA_TYPES[format])

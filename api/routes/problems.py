@@ -9,15 +9,19 @@ from pydantic import BaseModel, Field
 
 import problems
 from api.schemas import ErrorResponse
-from planner.families import MethodName
+from planner.families import FamilyName
+from planner.task.schema import TaskPlanRequest
 
 router = APIRouter(prefix="/v1", tags=["problems"])
+
+TaskPlanMethod = TaskPlanRequest.model_fields["method"].annotation
+"""The ``method`` of a task-plan body (``Literal["task_plan"]``), from its model."""
 
 
 class ProblemSummary(BaseModel):
     name: str = Field(description="Slug; GET /v1/problems/{name} returns the problem.")
     title: str
-    method: MethodName | Literal["task_plan"] = Field(description="The body's method: a plan family, or task_plan (POST /v1/task-plan).")
+    method: FamilyName | TaskPlanMethod = Field(description="The body's method: a plan family, or task_plan (POST /v1/task-plan).")
     source: str = Field(description="Where the numbers come from, e.g. 'seed 001, Exercise 4'.")
     endpoint: Literal["/v1/plan", "/v1/min-time", "/v1/task-plan"] = Field(description="The endpoint the body is for.")
 

@@ -11,12 +11,15 @@ from fastapi import APIRouter, Body, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from api.deps import WorkerRunDep
-from api.responses import CSV_MEDIA_TYPE, asks_for_csv
+from api.errors import error_response_doc
+from api.responses import CSV_MEDIA_TYPE, FormatName, requested_format
 from api.schemas import ErrorResponse
-from planner.contract import csv_text
+from api.tasks import task_name
+from planner.formats import DEFAULT_FORMAT, FORMATS
+from planner.kinds import Kind
 from planner.task.schema import TaskPlanRequest
 
-router = APIRouter(prefix="/v1", tags=["task-plan"])
+router = APIRouter(prefix="/v1", tags=[str(Kind.TASK_PLAN)])
 
 _PHI = math.atan2(4, 3) - math.pi / 2  # seed 002: phi = alpha - 36.87 deg
 TASK_PLAN_EXAMPLES = {
@@ -47,11 +50,11 @@ TASK_PLAN_EXAMPLES = {
 TaskPlanBody = Annotated[TaskPlanRequest, Body(openapi_examples=TASK_PLAN_EXAMPLES)]
 ERRORS = {
     413: {"model": ErrorResponse, "description": "Request body over the size cap (PLANNER_MAX_BODY_BYTES)."},
-    422: {
-        "model": ErrorResponse,
-        "description": "A field breaks a rule, the robot is unknown, or a pose is unreachable (the error names its time, pose and residual).",
-    },
-    503: {"model": ErrorResponse, "description": "The request ran past its deadline (the solver worker was stopped), or the queue is full."},
+    422: error_response_doc(
+        422,
+        "A field breaks a rule, the robot is unknown, or a pose is unreachable (the error names its time, pose and residual).",
+    ),
+    503: error_response_doc(503, "The request ran past its deadline (the solver worker was stopped), or the queue is full."),
 }
 
 
@@ -72,7 +75,7 @@ async def task_plan(
     run_in_worker: WorkerRunDep,
     request: Request,
     format: Annotated[
-        Literal["json", "csv"] | None,
+        FormatName | None,
         Query(description="csv: the joint samples as text/csv (as `Accept: text/csv`), joints named by the robot; json: the JSON response."),
     ] = None,
 ) -> Response:
@@ -82,16 +85,17 @@ async def task_plan(
     sigma_min(J) and `singular` events, branch switches, peaks, `limits_check` and the uniform time scaling.
     With `?format=csv` or `Accept: text/csv` the answer is the joint samples only, as POST /v1/plan's CSV:
     `time [s]`, then position, velocity and acceleration per joint, named by the robot's joints."""
-    data = await run_in_worker("task_plan", body)  # JSON bytes
-    if asks_for_csv(format, request.headers.get("accept")):
-        return await run_in_threadpool(_csv_response, data)
+    data = await run_in_worker(task_name(Kind.TASK_PLAN), body)  # JSON bytes
+    chosen = requested_format(format, request.headers.get("accept"))
+    if chosen != DEFAULT_FORMAT:  # a samples-only format (csv) of the joint samples
+        return await run_in_threadpool(_table_response, chosen, data)
     return Response(data, media_type="application/json")
 
 
-def _csv_response(data: bytes) -> Response:
-    """The joint samples of a task plan's JSON answer as text/csv, joints named by the robot."""
-    answer = orjson.loads(data)
-    return Response(csv_text(answer["samples"], answer["robot"]["joint_names"]), media_type=CSV_MEDIA_TYPE)
+def _table_response(name: str, data: bytes) -> Response:
+    """The joint samples of a task plan's JSON answer in format ``name`` (planner.formats.FORMATS: csv), joints named by the robot."""
+    answer, output = orjson.loads(data), FORMATS[name]
+    return Response(output.encode(answer, answer["robot"]["joint_names"]), media_type=output.media_type)
 
 
 @router.post(
@@ -105,5 +109,5 @@ async def task_plan_plot(
 ) -> Response:
     """The tip's path (target and achieved) with the robot drawn at a few instants (in the plane for planar robots),
     joint position, velocity and acceleration against time, and sigma_min(J) with its threshold."""
-    data = await run_in_worker("task_plot", body, format)
+    data = await run_in_worker(task_name(Kind.PLOT, of=Kind.TASK_PLAN), body, format)
     return Response(content=data, media_type="image/svg+xml" if format == "svg" else "image/png")

@@ -14,9 +14,9 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..caps import CAPS
-from ..qp import CoefficientSpace
-from ..schema import JointValues, Number, Problem, check_joint_count, rule_error
-from .family import Family
+from ..schema import Problem
+from ..types import JointValues, Number, check_joint_count, rule_error
+from .family import Family, QPRequest
 
 
 class CubicSplineProblem(Problem):
@@ -54,10 +54,10 @@ class CubicSplineProblem(Problem):
         return self
 
 
-def solve(problem: CubicSplineProblem):
-    q, dof = problem.knot_positions, problem.dof
+def conditions(problem: CubicSplineProblem, space) -> QPRequest:
+    """On a cubic space: through the knots, C2, and the two end conditions of the boundary."""
+    q = problem.knot_positions
     m = q.shape[0] - 1
-    space = CoefficientSpace(problem.knot_times, 3, dof)
     space.through_knots(q, continuity=2)
     if problem.boundary == "clamped":
         space.condition(segment=0, at="start", derivative=1, value=problem.start_velocity)
@@ -68,13 +68,16 @@ def solve(problem: CubicSplineProblem):
     else:  # periodic: velocity and acceleration wrap around
         space.match(segment=m - 1, at="end", to_segment=0, to_at="start", derivative=1)
         space.match(segment=m - 1, at="end", to_segment=0, to_at="start", derivative=2)
-    return space.solve(cost_order=2)
+    return QPRequest(cost_order=2)
 
 
 FAMILY = Family(
     "cubic_spline",
     CubicSplineProblem,
-    solve,
+    conditions=conditions,
+    degrees=lambda problem: 3,
     summary="C2 cubic spline through N timed knots; clamped, natural or periodic ends",
     example="Robotics I exam, Ex. 4 (cubic spline, peaks, uniform time scaling)",
+    free_knot_states=True,
+    task_space=True,
 )

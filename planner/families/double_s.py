@@ -37,8 +37,9 @@ class DoubleSProblem(PointToPointProblem):
 FAMILY = Family(
     "double_s",
     DoubleSProblem,
-    solve,
+    own_solve=solve,
     summary="double-S (jerk-limited S-curve) profile per joint, minimum time or a given duration; time, phase or no synchronization",
     example="industrial point-to-point moves (Biagiotti & Melchiorri, ch. 3); a 7-joint pick-and-place",
     positional=("positions",),
+    one_move=lambda problem: len(problem.positions) == 2,
 )

@@ -11,9 +11,9 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from ..qp import CoefficientSpace
-from ..schema import JointValues, Number, Problem, check_joint_count
-from .family import Family
+from ..schema import Problem
+from ..types import JointValues, Number, check_joint_count
+from .family import Family, QPRequest
 
 
 class FourThreeFourProblem(Problem):
@@ -35,20 +35,21 @@ class FourThreeFourProblem(Problem):
         return self
 
 
-def solve(problem: FourThreeFourProblem):
-    space = CoefficientSpace(problem.knot_times, [4, 3, 4], problem.dof)
+def conditions(problem: FourThreeFourProblem, space) -> QPRequest:
+    """On a space of degrees [4, 3, 4]: 14 conditions per joint, and the acceleration cost (nothing is left free)."""
     space.through_knots(problem.knot_positions, continuity=2)  # the positions at both ends of each segment, C2 at t1 and t2
     space.condition(segment=0, at="start", derivative=1, value=problem.start_velocity)
     space.condition(segment=0, at="start", derivative=2, value=problem.start_acceleration)
     space.condition(segment=2, at="end", derivative=1, value=problem.end_velocity)
     space.condition(segment=2, at="end", derivative=2, value=problem.end_acceleration)
-    return space.solve(cost_order=2)
+    return QPRequest(cost_order=2)
 
 
 FAMILY = Family(
     "four_three_four",
     FourThreeFourProblem,
-    solve,
+    conditions=conditions,
+    degrees=lambda problem: [4, 3, 4],
     summary="pick-and-place: lift-off quartic, travel cubic, set-down quartic, C2 at t1 and t2",
     example="Robotics I exam, Ex. 2 (4-3-4 pick-and-place)",
 )

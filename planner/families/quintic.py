@@ -6,9 +6,9 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..qp import CoefficientSpace
-from ..schema import JointValues, Number, Problem, check_joint_count, rule_error
-from .family import Family
+from ..schema import Problem
+from ..types import JointValues, Number, check_joint_count, rule_error
+from .family import Family, QPRequest
 
 
 class BoundaryState(BaseModel):
@@ -38,21 +38,23 @@ class QuinticProblem(Problem):
         return self
 
 
-def solve(problem: QuinticProblem):
+def conditions(problem: QuinticProblem, space) -> QPRequest:
+    """On one quintic segment: position, velocity and acceleration at both ends (nothing is left free)."""
     q = problem.knot_positions
-    space = CoefficientSpace(problem.knot_times, 5, problem.dof)
     for end, position, state in (("start", q[0], problem.start), ("end", q[1], problem.goal)):
         space.condition(segment=0, at=end, derivative=0, value=position)
         space.condition(segment=0, at=end, derivative=1, value=state.velocity)
         space.condition(segment=0, at=end, derivative=2, value=state.acceleration)
-    return space.solve(cost_order=3)
+    return QPRequest(cost_order=3)
 
 
 FAMILY = Family(
     "quintic",
     QuinticProblem,
-    solve,
+    conditions=conditions,
+    degrees=lambda problem: 5,
     summary="quintic between two full states (position, velocity, acceleration)",
     example="Robotics I exams, Ex. 3 and Ex. 4 (timing law; RP robot with bounds)",
     positional=("times", "start", "goal"),
+    one_move=lambda problem: True,
 )

@@ -19,8 +19,9 @@ from ..caps import CAPS
 from ..errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
 from ..profiles import trapezoidal as profile
 from ..profiles.synchronization import JointPhases, ProfileKind, assemble, binding_phases, synchronize
-from ..schema import JointValues, Number, PositiveNumber, Problem, broadcast, check_joint_count, rule_error
-from .family import Family
+from ..schema import Problem
+from ..types import JointValues, Number, PositiveNumber, broadcast, check_joint_count, rule_error
+from .family import Family, Solution
 
 SYNCHRONIZATION_DESCRIPTION = (
     "time: every joint takes the slowest joint's minimum time (or the duration), each re-profiled to it; phase: the joints move "
@@ -126,7 +127,8 @@ class PointToPointProblem(Problem):
             raise rule_error(error.kind, f"{where}: {error.message}") from None
         private = self.__pydantic_private__
         private["_times"] = np.array(info["arrival_times"])
-        private["_profile"] = (trajectory, {**info, "solve_time_s": time.perf_counter() - started})
+        known = info.pop("known", {})  # what the builder knows exactly: the Solution's, not the solver record's
+        private["_profile"] = (trajectory, {**info, "solve_time_s": time.perf_counter() - started}, known)
         return self
 
     def plan_profiles(self):
@@ -175,22 +177,25 @@ class TrapezoidalProblem(PointToPointProblem):
         return assemble(joints, self.WIDTH), info
 
 
-def solve(problem: PointToPointProblem):
-    """The validated problem's profile (built by its validator): (trajectory, solver info)."""
+def solve(problem: PointToPointProblem) -> Solution:
+    """The validated problem's profile (built by its validator), with what its builder knows exactly (the compiled
+    rest-to-rest path: peaks, knot states, a derivative bound)."""
     cached = problem.__pydantic_private__.get("_profile")
     if cached is None:
         started = time.perf_counter()
         trajectory, info = problem.plan_profiles()
-        cached = trajectory, {**info, "solve_time_s": time.perf_counter() - started}
-    trajectory, info = cached
-    return trajectory, {"backend": f"closed-form-{problem.KIND.name.replace('_', '-')}", **info}
+        known = info.pop("known", {})
+        cached = trajectory, {**info, "solve_time_s": time.perf_counter() - started}, known
+    trajectory, info, known = cached
+    return Solution(trajectory, {"backend": f"closed-form-{problem.KIND.name.replace('_', '-')}", **info}, **known)
 
 
 FAMILY = Family(
     "trapezoidal",
     TrapezoidalProblem,
-    solve,
+    own_solve=solve,
     summary="trapezoidal (LSPB) velocity profile per joint, minimum time or a given duration; time, phase or no synchronization",
     example="Robotics I exam of 7 January 2020, Ex. 4 Q6 (when a trapezoidal profile has a coast phase)",
     positional=("positions",),
+    one_move=lambda problem: len(problem.positions) == 2,
 )

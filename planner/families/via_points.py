@@ -13,9 +13,9 @@ import numpy as np
 from pydantic import Field, Strict, model_validator
 
 from ..caps import CAPS
-from ..qp import CoefficientSpace
-from ..schema import JointValues, Number, Problem, broadcast, check_joint_count, rule_error
-from .family import Family
+from ..schema import Problem
+from ..types import JointValues, Number, broadcast, check_joint_count, rule_error
+from .family import Family, QPRequest
 
 
 class ViaPointsProblem(Problem):
@@ -101,12 +101,13 @@ BOUNDARY = {  # field: (end of the motion, derivative order)
 }
 
 
-def solve(problem: ViaPointsProblem):
-    q, dof, degree = problem.knot_positions, problem.dof, problem.degree
+def conditions(problem: ViaPointsProblem, space) -> QPRequest:
+    """On a space of the problem's degree: through the knots, C(degree-1), the given boundary values and as many free
+    ones as the coefficients leave room for; the QP of the cost, or the limit QP with enforce_limits."""
+    q, degree = problem.knot_positions, problem.degree
     m = q.shape[0] - 1
     state = problem.boundary_state()
     free = tuple(state[f] is None for f in BOUNDARY)
-    space = CoefficientSpace(problem.knot_times, degree, dof)
     space.through_knots(q, continuity=degree - 1)
     missing = (degree + 1) * m - (2 * m + (degree - 1) * (m - 1) + free.count(False))
     for field, (end, order) in BOUNDARY.items():
@@ -117,14 +118,17 @@ def solve(problem: ViaPointsProblem):
             space.condition(segment=segment, at=end, derivative=order, value=None)
             missing -= 1
     if problem.enforce_limits:
-        return space.solve_with_limits(problem.cost_order, problem.limit_arrays, problem.qp_solver, position=problem.position_bounds)
-    return space.solve(problem.cost_order)
+        return QPRequest(problem.cost_order, problem.limit_arrays, problem.qp_solver, problem.position_bounds)
+    return QPRequest(problem.cost_order)
 
 
 FAMILY = Family(
     "via_points",
     ViaPointsProblem,
-    solve,
+    conditions=conditions,
+    degrees=lambda problem: problem.degree,
     summary="degree 3 (C2) or 5 (C4) spline through via points; minimize acceleration/jerk/snap; optional limit QP",
     example="Robotics I exam, Ex. 4 (a via point of a PR robot)",
+    free_knot_states=True,
+    task_space=True,
 )

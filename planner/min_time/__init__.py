@@ -57,12 +57,9 @@ __all__ = ["min_time", "solve_min_time", "parse_min_time", "MinTimeRequest", "ME
 
 
 def min_time(body: dict, time_budget_s: float | None = None) -> dict:
-    """Validate a min-time body and compare the methods; plain JSON types. Raises InvalidProblem on a bad body.
-    A task-plan body (``"method": "task_plan"``) gets the minimum time along its task path (planner.task.min_time)."""
-    if isinstance(body, dict) and body.get("method") == "task_plan":
-        from ..task.min_time import task_min_time
-
-        return to_json_types(task_min_time(body, time_budget_s=time_budget_s))
+    """Validate a min-time body of a joint plan and compare the methods; plain JSON types. Raises InvalidProblem
+    on a bad body. A task-plan body's minimum time along its task path is ``planner.task.min_time.min_time``
+    (which takes both shapes, as POST /v1/min-time and the min-time batches do)."""
     return to_json_types(solve_min_time(parse_min_time(body), time_budget_s=time_budget_s))
 
 

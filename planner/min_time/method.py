@@ -64,7 +64,12 @@ class MinTimeMethod:
     docs; Options: the pydantic model of its options (the request field named ``name``), or None;
     same_path: it keeps the planned geometric path (the along-path question); anytime: it uses whatever is
     left of the request's budget, so it runs after the others; through_knots: context -> whether its motion
-    passes through the planned knots; details: entry -> short strings for the CLI's table."""
+    passes through the planned knots; details: entry -> short strings for the CLI's table; colour and line_style:
+    its curve in the plots (a matplotlib colour and line style); along_path: (path, limits, options) -> MethodResult,
+    the method's answer for a path given as geometry alone (a PiecewisePolynomial q(s) whose parameter s is no
+    time, e.g. a task path's joint spline), from rest to rest under ``limits`` ({quantity: (dof,)}, finite) with
+    its ``Options`` (None when it has none); None: it cannot keep a path given that way (a task-space minimum
+    time then reports it not_applicable)."""
 
     name: str
     run: Callable[[MethodContext], MethodResult]
@@ -74,3 +79,6 @@ class MinTimeMethod:
     anytime: bool = False
     through_knots: Callable[[MethodContext], bool] = field(default=lambda context: True)
     details: Callable[[dict], list[str]] = field(default=lambda entry: [])
+    colour: str = "black"
+    line_style: str = "-"
+    along_path: Callable[[PiecewisePolynomial, dict, BaseModel | None], MethodResult] | None = None

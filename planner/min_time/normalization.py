@@ -2,9 +2,8 @@
 
 Durations are invariant when positions and limits are scaled together (and times with them), but the peers
 are not: toppra and ruckig compare against absolute tolerances (toppra's TINY = 1e-8 on the squared path
-speed, ruckig's 1e-8 on the reached position and 1e-12 on the limits). Measured before this module, on
-positions [0, s, 0] with every limit s: TOPP-RA answered 2.0 s at s <= 1e-30 (4.02 s at s = 1) and Ruckig
-4.0 s (4.619 s at s = 1), and with positions [0, 1e-310, 0] and limits 5e-324 Ruckig answered 0.0 s.
+speed, ruckig's 1e-8 on the reached position and 1e-12 on the limits): what they answered before this module
+is in docs/design-decisions.md ("The peers see the problem in power-of-two units").
 
 The units: a per-joint position scale c_j = 2^e_j (about the joint's motion range, from its start position
 q0_j) and a time scale T = 2^e (about the uniform-scaling duration, so that the limits bind at O(1) values).

@@ -9,7 +9,7 @@ budget, whichever is less: anytime, the best verified durations so far are retur
    h_i <- h_i * f_i (clipped to [1/4, 4] per round); each round's K h with K = max_i f_i, re-planned and
    checked exactly, is a candidate (re-planned, not scaled: given boundary velocities stay fixed). With a jerk
    limit the same rounds also run from Ruckig per segment's durations, and the shorter result is the start;
-2. the NLP (planner.min_time.duration_nlp): the durations and the family's coefficients under the family's own
+2. the NLP (planner.min_time.nlp): the durations and the family's coefficients under the family's own
    linear conditions, the limits at collocation points, IPOPT from the start, and an exchange method on the
    exact peaks of the family re-planned on its answer. Built once per structure and cached;
 3. with ``free_knot_states``: the free NLP (C1 cubic / C2 quintic Hermite) from the family's answer, the family's
@@ -20,9 +20,8 @@ The cap holds by prediction (``Budget``), since re-plans, checks, Ruckig's and T
 cannot be cut: the time of ANSWER_VERIFICATIONS verifications (one timed on the uniformly scaled start) is kept for
 the answer, and a stage starts only when its predicted cost fits what is left: a per-segment scaling round (the
 costliest one so far), Ruckig's start and the peers' (per segment and joint), the NLP's build, an IPOPT iteration and
-an answer's verification (planner.min_time.duration_nlp), the polish (its simplex and its first m + 1 evaluations).
-Measured, 20,000-knot 7-joint spline with free_knot_states, max_wall_time_s 15 (2 shared cores): 35.0 s before
-(the 200 rounds in 11.3 s, then Nelder-Mead's 3.2 GB simplex), 14.1 s now (a loaded run: 67 rounds, then the cap).
+an answer's verification (planner.min_time.nlp.exchange), the polish (its simplex and its first m + 1 evaluations).
+The figures behind these choices are in docs/design-decisions.md ("Optimized durations").
 
 The shortest verified candidate is kept, so the answer is never worse than the start (itself never worse than
 uniform scaling) and always meets the limits by its exact peaks. Where the NLP does not apply (one segment, a
@@ -43,17 +42,20 @@ from pydantic import AllowInfNan, BaseModel, ConfigDict, Field, Strict
 
 from ..analysis import position_check
 from ..caps import CAPS
+from ..families import FAMILIES
 from ..limits import ratio_within
-from ..schema import StrictInt
+from ..types import StrictInt
+from . import nlp
 from .method import MethodContext, MethodResult, MinTimeMethod
+from .replanning import replan
 from .uniform import segment_factors
 
 STEP_CLIP = 4.0
 POLISH_EVALUATIONS_PER_ROUND = 10
 FEASIBILITY_ROUNDS = 8
 CONVERGED = 1e-7
-FREE_KNOT_FAMILIES = ("cubic_spline", "via_points")
-"""The families whose interior knot states free_knot_states frees (splines through their knots, odd degree)."""
+FREE_KNOT_FAMILY_NAMES = tuple(name for name, family in FAMILIES.items() if family.free_knot_states)
+"""The families whose interior knot states free_knot_states frees (the registry's ``Family.free_knot_states``), for the texts."""
 START_ROUNDS = 12
 """Per-segment scaling rounds at most before the NLP (its start); without the NLP, max_iterations."""
 ANSWER_VERIFICATIONS = 3
@@ -108,17 +110,9 @@ class OptimizedDurationsOptions(BaseModel):
     )
     free_knot_states: Annotated[bool, Strict()] = Field(
         False,
-        description="cubic_spline, via_points: the interior knot velocities (and accelerations for degree 5) become NLP "
+        description=f"{', '.join(FREE_KNOT_FAMILY_NAMES)}: the interior knot velocities (and accelerations for degree 5) become NLP "
         "variables too: a C1 cubic or C2 quintic Hermite spline instead of the family's C2 or C4 one (returned as knot states).",
     )
-
-
-def replan(problem, start_time: float, durations: np.ndarray):
-    """The problem's family re-planned with segment durations (m,) [s] from start_time: a PiecewisePolynomial."""
-    from ..plan import solve
-
-    breaks = start_time + np.concatenate([[0.0], np.cumsum(durations)])
-    return solve(problem.with_times(breaks), time_scaling="none").trajectory
 
 
 class Budget:
@@ -176,10 +170,7 @@ def _per_segment_scaling(request, start, scaled, factors, feasible, rounds_at_mo
 FAMILY_SHARE = 0.3
 """With free_knot_states: the share of the wall time the family's own NLP may take; when it does not finish, the free
 NLP starts from a peer's timing (Ruckig per segment's with a jerk limit, TOPP-RA's without) before the family's
-answer. Measured, 7 x 20 degree-5 jerk problem: the family's NLP from the uniform start finishes no solve in 15 s,
-and the free NLP from Ruckig's timing gives 20.26-20.60 s in 9-15 s (26.27 s without: the start); the 7 x 10
-family NLP finishes in 3.3-4.3 s (up to 9.6 s on a loaded machine), then the free one from its answer gives 10.0151 s
-where from Ruckig's timing it gives 10.02-10.23 s."""
+answer (the measurements behind the share: docs/design-decisions.md, "Optimized durations")."""
 PEER_START_GRIDPOINTS = 200
 """TOPP-RA's grid intervals for the free_knot_states start (a start need not be exact; 5x cheaper than 1000)."""
 
@@ -187,8 +178,7 @@ PEER_START_GRIDPOINTS = 200
 def ruckig_durations(context: MethodContext) -> np.ndarray | None:
     """(m,) [s] Ruckig per segment's segment durations through the planned knots (its targets: the knot states of
     the plan or of the uniformly scaled plan), or None where Ruckig does not apply or fails. A start for the
-    per-segment scaling with a jerk limit, measured: 7 x 20 degree-5 jerk problem 26.27 s from them against 45.67 s
-    from the uniformly scaled breaks, 7 x 10 13.55 s against 15.74 s (40-80 ms)."""
+    per-segment scaling with a jerk limit (a shorter one than the uniformly scaled breaks: docs/design-decisions.md)."""
     from . import ruckig_method
 
     normalization = context.normalization
@@ -210,37 +200,35 @@ def peer_starts(context: MethodContext, conditions, which: tuple | None = None) 
     """Other starts of the free_knot_states NLP, [(label, Hermite spline in the request's units)]: TOPP-RA's time
     parametrization of the planned path (its knot arrival times and its velocities, and accelerations for degree 5,
     at the knots) and Ruckig per segment's (its segment durations and its target knot states), where they apply.
-    Not verified (duration_nlp.optimize with incumbent_s verifies every answer from them). which: ("toppra",
-    "ruckig") or a part; None: Ruckig's with a jerk limit (TOPP-RA ignores it), TOPP-RA's without.
+    Not verified (nlp.optimize with incumbent_s verifies every answer from them). which: the names of those two
+    methods or one of them; None: Ruckig's with a jerk limit (TOPP-RA ignores it), TOPP-RA's without.
 
-    ``run`` takes them only when the family's own NLP did not finish: from a finished one, measured, the free NLP
-    finds the same optimum or a better one than from either (2x3 spline 2.11893 / 2.11894 / 2.11893 s; 7x20 spline
-    10.3214 / 10.3216 / 10.3213 s; 7x10 degree-5 jerk problem, uncapped, 10.0151 / 10.0337 / 10.0239 s from the
-    family's answer / TOPP-RA's / Ruckig's), and each costs a TOPP-RA or Ruckig run and a solve (7x20 spline:
-    0.63 s -> 1.94 s with both)."""
-    from . import duration_nlp, ruckig_method, toppra_method
+    ``run`` takes them only when the family's own NLP did not finish: from a finished one the free NLP finds the same
+    optimum or a better one than from either, at the cost of a peer's run and a solve (docs/design-decisions.md)."""
+    from . import ruckig_method, toppra_method
     from .normalization import Normalization
 
-    if not duration_nlp.hermite_start_applies(conditions):
+    if not nlp.hermite_start_applies(conditions):
         return []
     request, trajectory, normalization = context.request, context.trajectory, context.normalization
-    p = duration_nlp.hermite_order(conditions.record.layout)
+    p = nlp.hermite_order(conditions.space.layout)
     limits = normalization.limits
+    toppra, ruckig = toppra_method.METHOD.name, ruckig_method.METHOD.name
     if which is None:
-        which = ("ruckig",) if "jerk" in limits else ("toppra",)
+        which = (ruckig,) if "jerk" in limits else (toppra,)
     starts = []
     honoured = [q for q in toppra_method.HONOURED if q in limits]
-    if honoured and "toppra" in which:
+    if honoured and toppra in which:
         try:
             units = normalization if "jerk" not in limits else Normalization.of(trajectory, {q: request.limit_arrays[q] for q in honoured})
             path = units.path(trajectory)
-            retiming = toppra_method.retime(request, trajectory, units, gridpoints=PEER_START_GRIDPOINTS)
+            retiming = toppra_method.retime(trajectory, units, PEER_START_GRIDPOINTS)
             times, states = toppra_method.knot_timing(retiming, path, p + 1)
             if np.all(np.diff(times) > 0) and np.all(np.isfinite(states)):
-                starts.append(("TOPP-RA's timing", units.restore(duration_nlp.hermite_motion(times, states))))
+                starts.append(("TOPP-RA's timing", units.restore(nlp.hermite_motion(times, states))))
         except Exception:  # noqa: BLE001 (a start is optional: toppra's failures leave it out)
             pass
-    if "velocity" in limits and "acceleration" in limits and "ruckig" in which:
+    if "velocity" in limits and "acceleration" in limits and ruckig in which:
         try:
             targets = ruckig_method.knot_targets("per_segment", trajectory, context.baseline, normalization)
             if not isinstance(targets, str):
@@ -249,7 +237,7 @@ def peer_starts(context: MethodContext, conditions, which: tuple | None = None) 
                 _, durations = ruckig_method.segment_profiles(np.stack([position, velocity, acceleration]), limits, knot_times)
                 times = np.concatenate([[0.0], np.cumsum(durations)])
                 if np.all(np.diff(times) > 0):
-                    starts.append(("Ruckig per segment's timing", normalization.restore(duration_nlp.hermite_motion(times, states))))
+                    starts.append(("Ruckig per segment's timing", normalization.restore(nlp.hermite_motion(times, states))))
         except Exception:  # noqa: BLE001 (ruckig's failures leave this start out)
             pass
     return starts
@@ -279,12 +267,10 @@ def binding_limits(trajectory, normalization) -> list[dict]:
 
 def _continuity(request, trajectory) -> str | None:
     """'C<k>' of the answer at its interior knots (the family's own continuity), None for one segment."""
-    from .duration_nlp import continuity_order, record_conditions
-
-    conditions = record_conditions(request)
+    conditions = nlp.record_conditions(request)
     if conditions is None or trajectory.segment_count < 2:
         return None
-    order = continuity_order(conditions.record.structure(), free_knot_states=False)
+    order = nlp.continuity_order(conditions.space.structure(), free_knot_states=False)
     return None if order is None else f"C{order}"
 
 
@@ -295,8 +281,6 @@ def run(context: MethodContext) -> MethodResult:
     Anytime: it stops at min(max_wall_time_s, what is left of the request's time budget) and returns the
     best verified durations found by then, with a note saying so. Every check is exact, in the normalized
     units (planner.min_time.normalization)."""
-    from . import duration_nlp
-
     request, trajectory, scaled, normalization = context.request, context.trajectory, context.baseline, context.normalization
     budget_s = context.remaining_s()
     if "times" not in type(request).model_fields:  # trapezoidal, double_s: built from their limits, no knot times to choose
@@ -317,7 +301,7 @@ def run(context: MethodContext) -> MethodResult:
     def factors(candidate):
         return segment_factors(normalization.motion(candidate), normalization.limits)
 
-    bounds = duration_nlp.position_bounds(request)
+    bounds = nlp.position_bounds(request)
 
     def feasible(candidate) -> bool:
         return ratio_within(normalization.limit_ratio(normalization.motion(candidate))) and not position_check(candidate, bounds)
@@ -326,8 +310,8 @@ def run(context: MethodContext) -> MethodResult:
     verification_s = time.perf_counter() - started
     budget.keep(ANSWER_VERIFICATIONS * verification_s)
     start = trajectory.start_time
-    conditions = duration_nlp.record_conditions(request)
-    why_not = duration_nlp.applicable(conditions, normalization.limits)
+    conditions = nlp.record_conditions(request)
+    why_not = nlp.applicable(conditions, normalization.limits)
     rounds_at_most = options.max_iterations if why_not is not None else min(START_ROUNDS, options.max_iterations)
     best_h, best, rounds, round_s = _per_segment_scaling(
         request, start, scaled, factors, feasible, rounds_at_most, budget, FIRST_ROUND_VERIFICATIONS * verification_s
@@ -348,7 +332,7 @@ def run(context: MethodContext) -> MethodResult:
     start_duration = None if best is None else best.duration
     family_best = best  # the family's own shortest verified answer (the free NLP's verified start)
     solver, solver_status, iterations = "per_segment_scaling", None, rounds
-    free_requested = options.free_knot_states and request.method in FREE_KNOT_FAMILIES
+    free_requested = options.free_knot_states and FAMILIES[request.method].free_knot_states
     free = {"tried": [], "reason": None, "found": False, "iterations": 0, "status": None}
 
     def free_from(label: str, start_motion, until: float, verified: bool) -> None:
@@ -358,7 +342,7 @@ def run(context: MethodContext) -> MethodResult:
             free["tried"].append(f"{label}: not run (wall-time cap)")
             return
         incumbent = None if verified else (best.duration if best is not None else scaled.duration)
-        answer = duration_nlp.optimize(
+        answer = nlp.optimize(
             request, normalization, start_motion, until, options.max_iterations, options.weight_smoothness, True, conditions, incumbent, round_s
         )
         budget.capped = budget.capped or answer.timed_out
@@ -377,7 +361,7 @@ def run(context: MethodContext) -> MethodResult:
 
     if why_not is None and budget.fits(round_s):
         family_deadline = min(budget.until, started + FAMILY_SHARE * wall_time) if free_requested else budget.until
-        outcome = duration_nlp.optimize(
+        outcome = nlp.optimize(
             request, normalization, scaled, family_deadline, options.max_iterations, options.weight_smoothness, False, conditions, None, round_s
         )
         budget.capped = budget.capped or (outcome.timed_out and family_deadline >= budget.until)
@@ -393,7 +377,7 @@ def run(context: MethodContext) -> MethodResult:
             share = f" (its share {FAMILY_SHARE:g} of it with free_knot_states)" if family_deadline < budget.until else ""
             notes.append(f"IPOPT stopped at the wall-time cap{share} or max_iterations ({outcome.solves} solves, {outcome.iterations} iterations)")
         if free_requested and budget.fits(round_s):
-            free_can_start = duration_nlp.start_reason(request, normalization, conditions, options.weight_smoothness, True, budget.until)
+            free_can_start = nlp.start_reason(request, normalization, conditions, options.weight_smoothness, True, budget.until)
             if (outcome.stopped or outcome.reason is not None) and free_can_start is None:  # the family's NLP did not finish: a peer's timing first
                 if budget.fits(peer_cost(context)):
                     for label, start_motion in peer_starts(context, conditions):
@@ -419,8 +403,8 @@ def run(context: MethodContext) -> MethodResult:
             solver = "nelder_mead"
             if polished is not None and polished[0].sum() < best_h.sum() * (1 - 1e-12):
                 best_h, best = polished
-    if options.free_knot_states and request.method not in FREE_KNOT_FAMILIES:
-        notes.append(f"free_knot_states applies to {' and '.join(FREE_KNOT_FAMILIES)}, not {request.method}: the family's own continuity")
+    if options.free_knot_states and not FAMILIES[request.method].free_knot_states:
+        notes.append(f"free_knot_states applies to {' and '.join(FREE_KNOT_FAMILY_NAMES)}, not {request.method}: the family's own continuity")
     if why_not is not None and trajectory.segment_count > 1:
         notes.append(f"the NLP does not apply ({why_not}): per-segment scaling and Nelder-Mead on the log-durations instead")
     out_of_time = budget.capped or time.perf_counter() > budget.until
@@ -445,7 +429,7 @@ def run(context: MethodContext) -> MethodResult:
     if solver_status is not None:
         entry["solver_status"] = solver_status
     if free_answer:
-        p = duration_nlp.hermite_order(conditions.record.layout)
+        p = nlp.hermite_order(conditions.space.layout)
         entry["continuity"] = f"C{p}"
         states = best.knot_states(p + 1)  # (p + 1, N, dof)
         entry["knot_velocities"] = states[1]
@@ -455,7 +439,7 @@ def run(context: MethodContext) -> MethodResult:
             f"free_knot_states: a C{p} Hermite spline through the knots with the NLP's knot velocities"
             + (" and accelerations" if p >= 2 else "")
             + " (its Hermite form on the exact knots, verified by its exact peaks); re-planning the family on these breaks gives its own C"
-            + f"{duration_nlp.continuity_order(conditions.record.structure(), False)} spline instead"
+            + f"{nlp.continuity_order(conditions.space.structure(), False)} spline instead"
         )
     else:
         continuity = _continuity(request, best)
@@ -480,6 +464,8 @@ METHOD = MinTimeMethod(
     same_path=False,
     anytime=True,
     details=lambda entry: ["breaks [" + ", ".join(f"{t:.4f}" for t in entry["breaks"]) + "]"] if "breaks" in entry else [],
+    colour="#2ca02c",
+    line_style="-.",
 )
 
 

@@ -10,11 +10,10 @@
   (the profile reaches each target with the acceleration it has).
 - Units: ruckig sees the problem in the normalized units of ``normalization`` (its tolerances are absolute:
   1e-8 on the reached position, 1e-12 on the limits), and its durations are multiplied back; each segment in
-  its own power-of-two unit of time besides, about its planned duration (``_segment_profile``). Measured: the
-  7-joint 20-knot degree-5 Panda problem's segment 2, 0.011 of the motion's unit, failed in ruckig 0.19.4
-  ("error in step 2 in dof: 5", time synchronization) in the motion's unit and in 2^2 of it, and is found
-  in 2^-2 .. 2^-8 of it; where no unit gives a profile the failure names the segment and says whether its
-  target state is reachable under the jerk limit (``_jerk_unreachable``) or ruckig's calculation failed.
+  its own power-of-two unit of time besides, about its planned duration (``_segment_profile``; why: docs/
+  design-decisions.md, "Ruckig is rebuilt and checked too"); where no unit gives a profile the failure names the
+  segment and says whether its target state is reachable under the jerk limit (``_jerk_unreachable``) or
+  ruckig's calculation failed.
 - Verification, exact: ruckig's profiles are piecewise cubics (constant jerk per phase: up to 2 brake phases,
   7 profile phases, then constant acceleration until the synchronized duration, as ``at_time`` evaluates
   them). They are rebuilt here from ``Trajectory.profiles`` (phase durations, jerks and phase start states)
@@ -35,6 +34,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..errors import SolverFailure
+from ..families import FAMILIES
 from ..limits import DERIVATIVE_NAMES, ratio_within, within
 from ..trajectory import PiecewisePolynomial
 from .method import MethodContext, MethodResult, MinTimeMethod
@@ -48,17 +48,17 @@ class RuckigOptions(BaseModel):
     mode: Literal["state_to_state", "per_segment"] | None = Field(
         None,
         description="state_to_state: start state to goal state directly; per_segment: through every planned knot with the "
-        "plan's knot velocities and accelerations as targets. Default: state_to_state for quintic, per_segment otherwise.",
+        "plan's knot velocities and accelerations as targets. Default: state_to_state for one move between two states "
+        "(quintic; trapezoidal and double_s between two positions), per_segment otherwise.",
     )
 
 
 def mode(request) -> str:
-    """The request's Ruckig mode: as given, else state_to_state for a single move (quintic; trapezoidal and double_s
-    between two positions), per_segment otherwise."""
+    """The request's Ruckig mode: as given, else state_to_state for one move between two states (the family's
+    ``one_move`` flag), per_segment otherwise."""
     if request.ruckig.mode:
         return request.ruckig.mode
-    single_move = request.method == "quintic" or (request.method in ("trapezoidal", "double_s") and len(request.positions) == 2)
-    return "state_to_state" if single_move else "per_segment"
+    return "state_to_state" if FAMILIES[request.method].one_move(request) else "per_segment"
 
 
 REACH_TOLERANCE = 1e-6
@@ -275,6 +275,7 @@ METHOD = MinTimeMethod(
     same_path=False,
     through_knots=lambda context: mode(context.request) == "per_segment" or context.trajectory.segment_count == 1,
     details=lambda entry: [entry["mode"]] if "mode" in entry else [],
+    colour="#d62728",
 )
 
 

@@ -3,9 +3,11 @@
 One subclass per plan family adds the min-time fields, discriminated by ``method`` like ``PlanProblem``,
 so the family validators run unchanged and extra fields stay forbidden. ``limits`` is required.
 
-Plan fields that shape the plan response only (``basis``, ``time_scaling``, ``profile_format``,
-``joint_names``, ``duration_rounding``) are accepted and ignored: every method starts from the plan on the given times.
-``samples`` / ``sample_period`` set the sample instants of ``include_samples``.
+Of the output options (``planner.formats.OutputOptions``), ``samples`` / ``sample_period`` set the sample instants of
+``include_samples`` and ``joint_names`` names the joints of the min-time figure; the ones that shape only a plan's
+response (``PLAN_ONLY_FIELDS``: ``duration_rounding``, ``basis``, ``profile_format``) are refused with a 422 naming the
+field and POST /v1/plan, where they apply. ``time_scaling`` is accepted: every method starts from the plan on the given
+times and the uniform scaling is always computed.
 """
 
 from __future__ import annotations
@@ -13,17 +15,20 @@ from __future__ import annotations
 import math
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, TypeAdapter, create_model, model_validator
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, Strict, TypeAdapter, create_model, model_validator
+from pydantic.json_schema import SkipJsonSchema
 from pydantic_core import PydanticCustomError
 
 from ..caps import CAPS
 from ..families import FAMILIES
+from ..formats import OUTPUT_FIELDS
 from ..limits import QUANTITIES
-from ..plan import validate
 from ..schema import Limits
+from ..validation import validate
 from .methods import METHODS
 
-MethodName = Literal[tuple(METHODS)]
+MinTimeMethodName = Literal[tuple(METHODS)]
+"""The minimum-time methods' names (the registry ``planner.min_time.methods.METHODS``)."""
 MAX_INCLUDED_SAMPLES = CAPS.max_min_time_included_samples
 """Sample instants per method when include_samples is set (4 methods x 4 quantities x dof values each)."""
 
@@ -54,7 +59,7 @@ _MinTimeFields = create_model(
     __base__=_MinTimeBase,
     __doc__="Fields that a min-time request adds to a plan body: the methods to run and one options field per method.",
     methods=(
-        Annotated[list[MethodName], Field(min_length=1, max_length=len(METHODS))] | None,
+        Annotated[list[MinTimeMethodName], Field(min_length=1, max_length=len(METHODS))] | None,
         Field(None, description="Methods to run (default all), answered in this order."),
     ),
     **{
@@ -91,6 +96,22 @@ _LIMITS = Field(
     None, description="Joint limits the motion must respect: required, unless the robot gives them (the body's override it per quantity)."
 )
 
+PLAN_ONLY_FIELDS = ("duration_rounding", "basis", "profile_format")
+"""Output options that shape only a plan's response (its duration's rounding, coefficients and samples' layout): a
+min-time request refuses them, naming POST /v1/plan (``_plan_only``)."""
+
+
+def _plan_only(name: str) -> tuple:
+    """The field ``name`` of a min-time model: absent, its plan default (which nothing here reads); given, a 422 that names
+    it and where it applies. Left out of the JSON schema."""
+
+    def refuse(value):
+        raise PydanticCustomError(
+            "plan_only", f"{name} shapes a plan's response: it applies to POST /v1/plan (planner.plan), not to a min-time request; leave it out"
+        )
+
+    return SkipJsonSchema[Annotated[object, BeforeValidator(refuse)]], Field(OUTPUT_FIELDS[name].default)
+
 
 def _min_time_model(family) -> type[BaseModel]:
     """A family's plan model with the min-time fields and ``limits`` required (e.g. CubicSplineMinTime)."""
@@ -101,6 +122,7 @@ def _min_time_model(family) -> type[BaseModel]:
         __doc__=f"A {family.name} plan body with limits (required), compared across the minimum-time methods.",
         __module__=__name__,
         limits=(Limits | None, _LIMITS),
+        **{name: _plan_only(name) for name in PLAN_ONLY_FIELDS},
         __validators__={"_limits_for_every_joint": _limits_for_every_joint},
     )
 
@@ -110,6 +132,9 @@ MIN_TIME_MODELS = {name: _min_time_model(family) for name, family in FAMILIES.it
 globals().update({model.__name__: model for model in MIN_TIME_MODELS.values()})  # module attributes: pickled by name to the workers
 MinTimeRequest = Annotated[Union[tuple(MIN_TIME_MODELS.values())], Field(discriminator="method")]  # noqa: UP007 (a union built from the registry)
 MIN_TIME_FIELDS = frozenset(_MinTimeFields.model_fields)
+"""The fields a min-time request adds to a plan body (a plan body given one is told where it belongs: planner.messages)."""
+MIN_TIME_REQUEST = "a min-time request (POST /v1/min-time, planner.min_time)"
+"""What the messages call this request."""
 _ADAPTER = TypeAdapter(MinTimeRequest)
 
 

@@ -4,9 +4,8 @@ Path: the planned PiecewisePolynomial itself, in the normalized units of ``norma
 (q - q0) / c_j, path parameter s = planned time / 2^e ~ O(1)), through a toppra path object with our exact
 derivatives (no spline refit of samples). Zero path speed at rest-to-rest ends is then harmless: it is
 exact (q_s = 0 and q_ss consistent), whereas a toppra SplineInterpolator refitted through samples turns
-it into a tiny, noisy q_s and fails FailUncontrollable (seed 003 quintic). Measured: seed 001 at 100 /
-500 / 1000 intervals gives 2.3120 / 2.2482 / 2.2394 s raw; a grid even in time beats one even in
-velocity-weighted arc length on both seeds. On fine grids (> ~1500 intervals) the rest-to-rest quintic's
+it into a tiny, noisy q_s and fails FailUncontrollable (a rest-to-rest quintic). The grid is even in the
+plan's time (docs/design-decisions.md, "TOPP-RA is certified ..."). On fine grids the rest-to-rest quintic's
 ends still fail FailUncontrollable (q_s ~ s^2): then, and only then, the first and last intervals are
 widened to duration / 1000 and toppra runs again (the "end guard", reported in notes).
 
@@ -18,8 +17,7 @@ Verification, exact: with ParametrizeConstAccel the path acceleration s'' is con
 points, so s(t) is a quadratic in t and q(s(t)) a polynomial in t (degree 2 x the plan's). The retimed
 motion is rebuilt here as a PiecewisePolynomial (``constant_acceleration_motion``: pieces split at the
 grid points and the path's breaks) and its peaks are exact. Constraints hold at the grid points only, so
-between them the profile can exceed a limit (seed 003: 1.37 % over the acceleration limit at 1000
-intervals): the profile is then certified by uniform time scaling, k = max over velocity and
+between them the profile can exceed a limit: the profile is then certified by uniform time scaling, k = max over velocity and
 acceleration of ratio^(1/r), and ``duration`` is the certified k x ``raw_duration``.
 A jerk limit is not a TOPP-RA constraint (its acceleration jumps at every grid point): with one the
 method is not_applicable, and its duration under the limits it honours is ``duration_ignoring_jerk``.
@@ -37,15 +35,15 @@ from pydantic import BaseModel, ConfigDict, Field
 from ..caps import CAPS
 from ..errors import SolverFailure
 from ..limits import ratio_within
-from ..schema import StrictInt
 from ..trajectory import PiecewisePolynomial
+from ..types import StrictInt
 from .method import MethodContext, MethodResult, MinTimeMethod
 from .normalization import Normalization, certification_factor, limit_ratios
 
 END_GUARD_INTERVALS = 1000
 HONOURED = ("velocity", "acceleration")
 DEFAULT_GRIDPOINTS = 1000
-"""Seed 001: 100 / 500 / 1000 intervals give 3.7 / 0.8 / 0.4 % above the exact optimum, at ~17 us each."""
+"""Grid intervals by default (the measured trade of accuracy and time: docs/design-decisions.md)."""
 
 
 class ToppraOptions(BaseModel):
@@ -105,9 +103,9 @@ class Retiming:
     notes: list
 
 
-def retime(request, trajectory: PiecewisePolynomial, normalization: Normalization, gridpoints: int | None = None) -> Retiming:
+def retime(trajectory: PiecewisePolynomial, normalization: Normalization, gridpoints: int) -> Retiming:
     """TOPP-RA on the planned path in normalized units; raises SolverFailure when toppra finds no parameterization.
-    gridpoints: intervals of the grid, None for the request's."""
+    gridpoints: intervals of the grid."""
     import toppra.algorithm as algorithm
     import toppra.constraint as constraint
 
@@ -121,7 +119,7 @@ def retime(request, trajectory: PiecewisePolynomial, normalization: Normalizatio
         a = limits["acceleration"]
         constraints.append(constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1)))
     path_trajectory = normalization.path(trajectory)
-    intervals = request.toppra.gridpoints if gridpoints is None else gridpoints
+    intervals = gridpoints
     grid = np.linspace(path_trajectory.start_time, path_trajectory.end_time, intervals + 1)
     grid[-1] = path_trajectory.end_time
     path = PlannedPath(path_trajectory)
@@ -176,9 +174,18 @@ def run(context: MethodContext) -> MethodResult:
     """Entry {status, duration, raw_duration, gridpoints, max_limit_ratio, raw_max_limit_ratio, ...} and the
     certified retimed trajectory in the request's units (or None). The request's units are the context's;
     with a jerk limit toppra gets its own, from the velocity and acceleration limits alone."""
-    request, trajectory, normalization = context.request, context.trajectory, context.normalization
-    gridpoints = request.toppra.gridpoints
-    given = request.limit_arrays
+    request = context.request
+    return time_path(context.trajectory, request.limit_arrays, request.toppra.gridpoints, context.normalization)
+
+
+def along_path(path: PiecewisePolynomial, limits: dict, options: ToppraOptions) -> MethodResult:
+    """``time_path`` of a path given as geometry alone (its parameter is no time), in units of its own."""
+    return time_path(path, limits, options.gridpoints, Normalization.of(path, limits))
+
+
+def time_path(trajectory: PiecewisePolynomial, given: dict, gridpoints: int, normalization: Normalization) -> MethodResult:
+    """TOPP-RA from rest to rest along the geometric path of ``trajectory`` under the limits ``given``
+    ({quantity: (dof,)}, the request's units), certified exactly; normalization: the shared units of ``given``."""
     honoured = [q for q in HONOURED if q in given]
     if not honoured:
         return MethodResult(
@@ -191,7 +198,7 @@ def run(context: MethodContext) -> MethodResult:
     if "jerk" in given:  # the time unit from the limits toppra honours (the jerk's uniform time can be far longer)
         normalization = Normalization.of(trajectory, {q: given[q] for q in honoured})
     limits = normalization.limits
-    retiming = retime(request, trajectory, normalization)
+    retiming = retime(trajectory, normalization, gridpoints)
     raw = retiming.motion
     raw_ratios = limit_ratios(raw, {q: limits[q] for q in honoured})
     k = certification_factor(raw_ratios)  # 1 when every ratio is within the tolerance already
@@ -236,6 +243,8 @@ METHOD = MinTimeMethod(
     Options=ToppraOptions,
     same_path=True,
     details=lambda entry: [f"gridpoints {entry['gridpoints']}"] if "gridpoints" in entry else [],
+    colour="#1f77b4",
+    along_path=along_path,
 )
 
 

@@ -80,4 +80,6 @@ METHOD = MinTimeMethod(
     summary="the exact minimal uniform time factor of the planned motion (the baseline, always computed)",
     same_path=True,
     details=lambda entry: [f"factor {entry['factor']:.6g}"] if "factor" in entry else [],
+    colour="#4d4d4d",
+    line_style="--",
 )

@@ -44,17 +44,21 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ..errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
+from .constants import ROUNDING, ZERO_PHASE
+from .kernels import rest_to_rest_cruise_velocity, rest_to_rest_peak_velocity
+from .ruckig_profile import CHECK_ROUNDING, END_TOLERANCE, ruckig_durations
 
-ZERO_PHASE = 1e-12
-"""A phase that is rounding noise becomes 0: a velocity change below ZERO_PHASE of the velocities it joins, a
-constant-acceleration phase below ZERO_PHASE * A/J, a cruise covering below ZERO_PHASE of the displacement. (Not
-relative to the duration: a long cruise would then erase the short jerk phases that carry the acceleration.)"""
 
-ROUNDING = 1e-12
-"""Relative allowance of the feasibility checks (boundary velocity against its limit, distance of the velocity change)."""
+def brentq(*args, **kwargs):
+    """scipy.optimize.brentq, imported on the first call (scipy.optimize is ~0.1 s of `import planner` that most
+    processes never need); the import rebinds this module's name to scipy's own, so later calls cost what scipy's do."""
+    from scipy.optimize import brentq as scipy_brentq
+
+    globals()["brentq"] = scipy_brentq
+    return scipy_brentq(*args, **kwargs)
+
 
 _PHASE_JERK_SIGNS = np.array([1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0])
 
@@ -203,10 +207,7 @@ def _peak_velocity(height: float, u0: float, u1: float, velocity_limit: float, a
     A, J = acceleration_limit, jerk_limit
     full = A * A / J  # velocity change that just reaches A
     if u0 == 0.0 and u1 == 0.0:
-        peak = (height * math.sqrt(J) / 2.0) ** (2.0 / 3.0)
-        if peak >= full:
-            peak = 2.0 * A * height / (full + math.sqrt(full * full + 4.0 * A * height))
-        return min(peak, velocity_limit)
+        return rest_to_rest_peak_velocity(height, velocity_limit, A, J)
     low = max(u0, u1, 0.0)
     knots = sorted({low, velocity_limit, *(u + full for u in (u0, u1) if low < u + full < velocity_limit)})
     # the first knot interval whose right end covers height (D is increasing on [low, velocity_limit])
@@ -365,22 +366,6 @@ def _too_short(duration, minimum, sign, height, u0, u1, V, A, J, profile) -> Inf
     return InfeasibleProblem(f"{head}: even unbounded acceleration and jerk cannot make it within velocity_limit {V:.6g}", loc=("duration",))
 
 
-def _rest_to_rest_cruise_velocity(height: float, A: float, J: float, duration: float) -> float:
-    """Rest to rest, the cruise velocity vc whose profile takes `duration` (> the minimum) [units/s], in closed form.
-
-    duration(vc) = T(vc) + height/vc decreases on (0, peak]. When vc >= A^2/J: vc/A + A/J + height/vc = duration,
-    the smaller root of vc^2 - (A duration - A^2/J) vc + A height = 0. Otherwise 2 sqrt(vc/J) + height/vc = duration:
-    with x = sqrt(vc), x^3 - (duration sqrt(J)/2) x^2 + height sqrt(J)/2 = 0, its smaller positive root (a contracting
-    fixed-point iteration, then Newton steps to machine precision)."""
-    full = A * A / J
-    if _through_distance(full, 0.0, 0.0, A, J) <= height and duration <= _duration_at(full, height, 0.0, 0.0, A, J)[0]:
-        b = A * duration - full
-        return 2.0 * A * height / (b + math.sqrt(max(b * b - 4.0 * A * height, 0.0)))
-    from .fast import cruise_velocity_below_full_acceleration  # compiled (imported here: fast imports this module)
-
-    return cruise_velocity_below_full_acceleration(height, A, J, duration)
-
-
 def stretched_profile(fastest: Phases, *arguments) -> Phases:
     """profile_with_duration(*arguments) given the move's minimum-time profile `fastest` (not built again)."""
     return profile_with_duration(*arguments, fastest=fastest)
@@ -426,7 +411,7 @@ def profile_with_duration(
         return _through_distance(cruise_velocity, u0, u1, A, J) - height
 
     if u0 == 0.0 and u1 == 0.0:
-        cruise_velocity = _rest_to_rest_cruise_velocity(height, A, J, duration)
+        cruise_velocity = rest_to_rest_cruise_velocity(height, A, J, duration)
         cruise = _duration_at(cruise_velocity, height, u0, u1, A, J)[1]
         return _build(sign, u0, cruise_velocity, u1, cruise, height, start_position, v0, A, J)
     upper, lower = peak, peak
@@ -523,93 +508,16 @@ def _any_cruise(duration, minimum, sign, height, u0, u1, v0, v1, V, A, J, start_
     )
 
 
-CHECK_ROUNDING = 1e-12
-"""Relative allowance of the check of a profile taken from Ruckig: its duration, and |v| <= V, |a| <= A, |j| <= J by the exact
-phase values."""
-
-END_TOLERANCE = 1e-9
-"""A profile taken from Ruckig must reach the goal position (of the move's position scale) and velocity (of V), and zero
-acceleration (of A), to this before the end state is polished (_polish) to rounding."""
-
-
-def _integrate(durations, jerks, start_position: float, start_velocity: float):
-    """End (position, velocity, acceleration) of constant-jerk phases from zero acceleration (complex durations allowed)."""
-    q, v, a = start_position, start_velocity, 0.0
-    for tau, jerk in zip(durations, jerks):
-        q, v, a = q + tau * (v + tau * (a / 2.0 + tau * jerk / 6.0)), v + tau * (a + tau * jerk / 2.0), a + tau * jerk
-    return q, v, a
-
-
-def _polish(durations: list[float], jerks: list[float], start_position, goal_position, v0, v1, duration, V, A) -> list[float] | None:
-    """Phase durations (7,) [s] changed by the least norm (Newton, complex-step Jacobian, exact for these polynomials) so that
-    they sum to `duration` and end exactly at (goal_position, v1, 0); the phases of zero length stay 0. None if that fails."""
-    active = [i for i, tau in enumerate(durations) if tau > 0.0]
-    scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), 1e-300)
-    weights = np.array([1.0 / duration, 1.0 / scale, 1.0 / V, 1.0 / A])
-    taus = list(durations)
-
-    def residual(values) -> np.ndarray:
-        q, v, a = _integrate(values, jerks, start_position, v0)
-        return np.array([sum(values) - duration, q - goal_position, v - v1, a]) * weights
-
-    best, best_error = list(taus), float(np.max(np.abs(residual(taus))))
-    for _ in range(6):
-        r = residual(taus)
-        error = float(np.max(np.abs(r)))
-        if error < best_error:
-            best, best_error = list(taus), error
-        if error <= 1e-15:
-            break
-        jacobian = np.empty((4, len(active)))
-        for column, i in enumerate(active):
-            step = 1e-30 * max(taus[i], 1e-300)
-            shifted = [complex(t) for t in taus]
-            shifted[i] += 1j * step
-            q, v, a = _integrate(shifted, jerks, start_position, v0)
-            jacobian[:, column] = np.array([(sum(shifted) - duration).imag, q.imag, v.imag, a.imag]) * weights / step
-        change = np.linalg.lstsq(jacobian, -r, rcond=None)[0]
-        for column, i in enumerate(active):
-            taus[i] += float(change[column])
-        if min(taus[i] for i in active) < 0.0:
-            return None
-    return best if best_error < float(np.max(np.abs(residual(taus)))) else taus
-
-
 def _ruckig_profile(start_position, goal_position, v0, v1, V, A, J, duration) -> tuple[Phases | None, float | None]:
-    """A profile of exactly `duration` [s] from Ruckig (ruckig.Ruckig with minimum_duration, one joint), for durations the shapes
-    built here miss (Ruckig's include lower acceleration peaks): (checked Phases or None, Ruckig's duration or None).
-
-    Checked, not trusted: the duration to CHECK_ROUNDING relative, the goal state to END_TOLERANCE (then polished to rounding,
-    _polish), |v| <= V (breaks and interior extremes), |a| <= A, |j| <= J by the phase values to CHECK_ROUNDING relative;
-    a profile that fails any of them is None."""
-    import ruckig
-
-    generator, parameters, trajectory = ruckig.Ruckig(1), ruckig.InputParameter(1), ruckig.Trajectory(1)
-    parameters.current_position, parameters.current_velocity, parameters.current_acceleration = [start_position], [v0], [0.0]
-    parameters.target_position, parameters.target_velocity, parameters.target_acceleration = [goal_position], [v1], [0.0]
-    parameters.max_velocity, parameters.max_acceleration, parameters.max_jerk = [V], [A], [J]
-    parameters.minimum_duration = duration
-    try:
-        result = generator.calculate(parameters, trajectory)
-    except RuntimeError:
-        return None, None
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        return None, None
-    found = float(trajectory.duration)
-    profile = trajectory.profiles[0][0]
-    if abs(found - duration) > CHECK_ROUNDING * duration or profile.brake.duration > 0.0:
-        return None, found
-    durations, jerks = [float(t) for t in profile.t], [float(j) for j in profile.j]
-    if min(durations) < 0.0 or max(abs(j) for j in jerks) > J * (1.0 + CHECK_ROUNDING):
-        return None, found
-    scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), 1e-300)
-    q, v, a = _integrate(durations, jerks, start_position, v0)
-    if abs(q - goal_position) > END_TOLERANCE * scale or abs(v - v1) > END_TOLERANCE * V or abs(a) > END_TOLERANCE * A:
-        return None, found
-    polished = _polish(durations, jerks, start_position, goal_position, v0, v1, duration, V, A)
+    """A profile of exactly `duration` [s] from Ruckig (planner.profiles.ruckig_profile.ruckig_durations: its phases, end state
+    polished), for durations the shapes built here miss: (checked Phases or None, Ruckig's duration or None). Checked, not
+    trusted: the duration to CHECK_ROUNDING relative, the goal state to END_TOLERANCE, |v| <= V (breaks and interior
+    extremes), |a| <= A by the phase values to CHECK_ROUNDING relative; a profile that fails any of them is None."""
+    polished, jerks, found = ruckig_durations(start_position, goal_position, v0, v1, V, A, J, duration)
     if polished is None:
         return None, found
     phases = Phases(durations=np.array(polished), jerks=np.array(jerks), start_position=start_position, start_velocity=v0)
+    scale = max(abs(start_position), abs(goal_position), abs(goal_position - start_position), 1e-300)
     q, v, a = phases._state_list[-1]
     ok = (
         abs(phases.duration() - duration) <= CHECK_ROUNDING * duration

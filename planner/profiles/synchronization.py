@@ -29,19 +29,20 @@ import numpy as np
 
 from ..errors import InfeasibleProblem, InvalidProblem, ShapeNotSupported
 from ..trajectory import PiecewisePolynomial
-from . import MERGE, fast
+from . import kernels
 
 BLOCKED_SEARCH_STEPS = 200
-FAST = frozenset(fast.PEAK_PHASES)
+FAST = frozenset({("velocity", "acceleration"), ("velocity", "acceleration", "jerk")})
+"""The limit sets of the profile kinds with a compiled rest-to-rest kernel (planner.profiles.kernels.rest_to_rest)."""
 """The profile kinds with compiled closed forms of the rest-to-rest, time-synchronized, minimum-time case
-(planner.profiles.fast)."""
+(planner.profiles.kernels)."""
 UNBUILT = (InfeasibleProblem, ShapeNotSupported)
 """The errors of a one-joint profile that a synchronization may step around (another common duration)."""
 
 
 @dataclass(frozen=True)
 class ProfileKind:
-    """name: "trapezoidal" | "double_s"; quantities: the limits it uses, in order; minimum_time(q0, q1, v0, v1, *limits)
+    """name: the family's; quantities: the limits it uses, in order; minimum_time(q0, q1, v0, v1, *limits)
     and with_duration(q0, q1, v0, v1, *limits, duration): one joint's phases (raise InfeasibleProblem)."""
 
     name: str
@@ -82,12 +83,13 @@ def synchronize(kind: ProfileKind, positions, start_velocity, end_velocity, limi
     array per kind.quantities; duration: of the single leg (N = 2) or None; width: coefficients per phase
     (3 trapezoidal, 4 double-S). info: {"synchronization", "minimum_durations" (legs, dof) each joint's own
     minimum time per leg [s] (phase: the line's), "arrival_times" (N,) when each position is reached [s],
-    "binding_phases"}. Raises InvalidProblem / InfeasibleProblem
-    naming the joint and the rule."""
+    "binding_phases"}, and from the compiled rest-to-rest path "known": {"peaks", "knot_states", "bound"}, what it
+    knows exactly (planner.families.family.Solution's fields; not the response's). Raises InvalidProblem /
+    InfeasibleProblem naming the joint and the rule."""
     positions = np.asarray(positions, dtype=float)
     if duration is None and (positions == positions[0]).all() and not np.any(start_velocity) and not np.any(end_velocity):
         return standstill(positions[0], start_time, width, synchronization, positions.shape[0])
-    if synchronization == "time" and duration is None and positions.shape[0] == 2 and kind.name in FAST:
+    if synchronization == "time" and duration is None and positions.shape[0] == 2 and kind.quantities in FAST:
         fast = _fast_rest_to_rest(kind, positions, start_velocity, end_velocity, limits, start_time, width)
         if fast is not None:
             return fast
@@ -140,21 +142,21 @@ def standstill(position: np.ndarray, start_time: float, width: int, synchronizat
 
 
 def _fast_rest_to_rest(kind: ProfileKind, positions: np.ndarray, start_velocity, end_velocity, limits, start_time: float, width: int):
-    """synchronize's answer from planner.profiles.fast (rest to rest, time-synchronized, minimum time), or None."""
+    """synchronize's answer from planner.profiles.kernels (rest to rest, time-synchronized, minimum time), or None."""
     if np.asarray(start_velocity).any() or np.asarray(end_velocity).any():
         return None
     bounds = np.array(limits, dtype=float)  # (k, dof)
-    found = fast.rest_to_rest(kind.name, float(start_time), positions[0], positions[1], bounds)
+    found = kernels.rest_to_rest(float(start_time), positions[0], positions[1], bounds)
     if found is None or found[3].shape[2] != width:  # (the families' widths are their profiles' own: never)
         return None
     minimum, target, knots, coefficients, degrees, states, bound, joints, quantities, starts, ends, peaks = found
     trajectory = PiecewisePolynomial(knots, coefficients, None if (degrees == width - 1).all() else degrees)
-    trajectory.known_peaks, trajectory.known_knot_states, trajectory.derivative_bound = peaks, states, bound
     info = {
         "synchronization": "time",
         "minimum_durations": [minimum.tolist()],
         "arrival_times": [start_time, trajectory.end_time],
         "binding_phases": _binding_records(joints, quantities, starts, ends),
+        "known": {"peaks": peaks, "knot_states": states, "bound": bound},
     }
     return trajectory, info
 
@@ -338,47 +340,21 @@ def _joint_line(build: Callable, args: tuple):
 
 def assemble(joints: list[JointPhases], width: int) -> PiecewisePolynomial:
     """One PiecewisePolynomial from per-joint phases on [start, end] (the same for every joint): the union of
-    their breaks, each joint's phase polynomial shifted to each piece and normalized by its length."""
+    their breaks, each joint's phase polynomial shifted to each piece (planner.profiles.kernels.shift_to_pieces) and
+    normalized by its length (c_k h^k; a piece's degree the highest power any joint uses, at least 1)."""
     start, end = float(joints[0].breaks[0]), float(joints[0].breaks[-1])
     phases = max(p.coefficients.shape[0] for p in joints)
     dof = len(joints)
-    starts = np.full((dof, phases + 1), np.inf)  # every joint's phase starts, padded with inf (never reached)
+    breaks = np.empty((dof, phases + 1))  # a joint with fewer phases: zero-length ones at the end
     table = np.zeros((dof, phases, width))
     for j, p in enumerate(joints):
         k = p.coefficients.shape[0]
-        starts[j, :k] = p.breaks[:-1]
+        breaks[j, : k + 1] = p.breaks
+        breaks[j, k + 1 :] = p.breaks[-1]
         table[j, :k] = p.coefficients
-    return assemble_table(start, end, np.concatenate([p.breaks for p in joints]), starts, table)
-
-
-def assemble_table(start: float, end: float, every, starts: np.ndarray, table: np.ndarray) -> PiecewisePolynomial:
-    """assemble's core: every: all the joints' breaks (any order, repeats allowed) [s]; starts (dof, k+1) each joint's phase
-    starts padded with inf; table (dof, k, width) each joint's local power-basis coefficients per phase.
-
-    Few array operations (numpy's per-call cost dominates at these sizes): the union of the breaks on plain floats, each
-    joint's phase per piece by one sorted search, then every piece's phase polynomial per joint Taylor-shifted to the
-    piece's start (Horner steps over all pieces and joints at once) and normalized by the piece's length."""
-    dof, phases, width = table.shape
-    merge = MERGE * (end - start)
-    values = every.ravel().tolist() if isinstance(every, np.ndarray) else every
-    breaks, previous = [start], None
-    for t in sorted(t for t in values if t - start > merge and end - t > merge):  # a break within `merge` of the one before goes
-        if previous is None or t - previous > merge:
-            breaks.append(t)
-        previous = t
-    breaks.append(end)
-    knots = np.array(breaks)
+    knots, local = kernels.shift_to_pieces(start, end, breaks, table)
     h = knots[1:] - knots[:-1]
-    piece_starts = knots[:-1]
-    middle = piece_starts + 0.5 * h
-    phase = np.array([row.searchsorted(middle, side="right") for row in starts[:, 1:]])  # (dof, m): the phase holding each middle
-    joints = np.arange(dof)[:, None]
-    c = table[joints, phase].transpose(2, 0, 1).copy()  # (width, dof, m), power-first
-    shift = piece_starts - starts[joints, phase]  # (dof, m)
-    # Taylor shift to each piece's start: c_k <- sum_{i >= k} C(i, k) c_i d^(i - k) (Horner-like, one power at a time)
-    for k in range(width - 1):
-        for power in range(width - 1, k, -1):
-            c[power - 1] += shift * c[power]
+    c = local.transpose(2, 1, 0)  # (width, dof, m), power-first
     c *= (h ** _exponents(width)[:, None])[:, None, :]  # normalized time: c_k h^k
     coefficients = np.ascontiguousarray(c.transpose(2, 1, 0))  # (m, dof, width)
     used = c.any(axis=1)  # (width, m): the powers each piece uses
@@ -399,7 +375,7 @@ def binding_phases(joints: list[JointPhases], limits: dict[str, np.ndarray]) -> 
     acceleration or jerk at its limit (within planner.limits.LIMIT_TOLERANCE), at most MAX_BINDING_PHASES, by joint
     then time. A phase of non-zero jerk can bind only the jerk, one of zero jerk and non-zero acceleration only the
     acceleration, a cruise only the velocity (the limits are > 0); neighbouring phases binding the same quantity are
-    one. The rule is planner.profiles.fast.binding_phases (compiled), on the joints' phases padded to one table
+    one. The rule is planner.profiles.kernels.binding_phases (compiled), on the joints' phases padded to one table
     (zero-length phases bind nothing)."""
     phases = max(p.coefficients.shape[0] for p in joints)
     width = max(p.coefficients.shape[1] for p in joints)
@@ -410,7 +386,7 @@ def binding_phases(joints: list[JointPhases], limits: dict[str, np.ndarray]) -> 
         breaks[j, : k + 1] = p.breaks
         breaks[j, k + 1 :] = p.breaks[-1]
         rows[j, :k, :n] = p.coefficients
-    return _binding_records(*fast.binding_phases(breaks, rows, _binding_limits(limits, len(joints))))
+    return _binding_records(*kernels.binding_phases(breaks, rows, _binding_limits(limits, len(joints))))
 
 
 BINDING_QUANTITIES = ("velocity", "acceleration", "jerk")
@@ -426,7 +402,7 @@ def _binding_limits(limits: dict[str, np.ndarray], dof: int) -> np.ndarray:
 
 
 def _binding_records(joints: np.ndarray, quantities: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> list[dict]:
-    """planner.profiles.fast.binding_phases' arrays as the response's dicts."""
+    """planner.profiles.kernels.binding_phases' arrays as the response's dicts."""
     names = BINDING_QUANTITIES
     return [
         {"joint": j, "quantity": names[q], "start_time": a, "end_time": b}

@@ -17,7 +17,6 @@ import warnings
 from collections import OrderedDict
 
 import numpy as np
-import scipy.sparse as sparse
 
 from ..caps import CAPS
 
@@ -128,6 +127,7 @@ _OSQP_APPROXIMATE = ("solved inaccurate", "maximum iterations reached")  # x kep
 def _osqp(hessian, gradient, a, lower, upper) -> tuple[np.ndarray, np.ndarray]:
     """OSQP through qpsolvers (a new solver per call: no state is kept)."""
     import qpsolvers
+    import scipy.sparse as sparse  # here, not at `import planner` (~0.1 s): only OSQP needs it
 
     problem = qpsolvers.Problem(sparse.csc_matrix(hessian), gradient, sparse.csc_matrix(np.vstack([a, -a])), np.concatenate([upper, -lower]))
     # osqp 1.x announces a future default of raise_error (we check `found`) and prints "Polishing not

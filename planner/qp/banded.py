@@ -8,8 +8,6 @@ the knot-state path shares.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sparse
-import scipy.sparse.linalg as sparse_linalg
 from scipy.linalg import solve_banded
 
 from ..errors import SolverFailure
@@ -32,6 +30,9 @@ def banded_residual(band: np.ndarray, lower: int, upper: int, x: np.ndarray, rig
 def sparse_solve(n: int, rows, cols, vals, right) -> np.ndarray:
     """SuperLU on the (n, n) matrix with entries (rows, cols, vals), duplicates summed; residual checked.
     right: (n, columns)."""
+    import scipy.sparse as sparse  # here: scipy.sparse costs ~0.1 s of `import planner`, and only this path needs it
+    import scipy.sparse.linalg as sparse_linalg
+
     matrix = sparse.csc_matrix((vals, (rows, cols)), shape=(n, n))
     try:
         solution = sparse_linalg.splu(matrix).solve(right)

@@ -8,11 +8,12 @@ calls, so a family never names its structure and never reuses another's rows.
 
 from __future__ import annotations
 
+import math
 import operator
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sparse
 
 from ..errors import InvalidProblem, SolverFailure
 from ..limits import DERIVATIVE_NAMES
@@ -23,6 +24,9 @@ from .blocks import MATCH, PARAMETER, VALUE, Block, Layout
 from .dense import DENSE_LIMIT, solve_dense
 from .structure import STRUCTURES, Structure
 from .tables import gram
+
+if TYPE_CHECKING:
+    import scipy.sparse
 
 CONDITION_TOLERANCE = 1e-8  # relative: the largest miss of a given value by the solved motion (see check_conditions)
 PATHS = ("auto", "dense", "knot_states", "coefficients")
@@ -87,7 +91,9 @@ class CoefficientSpace:
         self._knots = None
         self._structure: Structure | None = None
         self._layout: Layout | None = None
-        self._dense_conditions = None  # (value rows (count, n), their right-hand sides and residuals (count, dof)) of a dense solve
+        self._dense_conditions = (
+            None  # (value rows (count, n), their right-hand sides and residuals (count, dof), the largest residual) of a dense solve
+        )
         self._starts_exact = False  # the knot-state path: q(t_i) at tau = 0 is the knot position itself
 
     # ----- the layout -----
@@ -256,8 +262,10 @@ class CoefficientSpace:
         return x[:, : self.dof], x[:, self.dof :], backend
 
     # ----- the cost -----
-    def cost_matrix(self, order: int) -> sparse.csr_matrix:
+    def cost_matrix(self, order: int) -> scipy.sparse.csr_matrix:
         """Block-diagonal H (n_vars, n_vars) with sum_i int (d^order q_i/dt^order)^2 dt = x^T H x."""
+        import scipy.sparse as sparse  # here, not at `import planner` (~0.1 s): only the cost's paths need it
+
         blocks = [gram(int(d), order) * h ** (1 - 2 * order) for d, h in zip(self.degrees, self.h)]
         return sparse.block_diag(blocks, format="csr")
 
@@ -328,14 +336,19 @@ class CoefficientSpace:
         trajectory is that solve's own X0, whose residuals it has). Non-finite numbers are left to the
         finiteness checks, which say that they overflow."""
         if self._dense_conditions is not None:  # the dense path: its value rows times the coefficients (m, dof, width)
-            rows, given, residual = self._dense_conditions
+            rows, given, residual, bound = self._dense_conditions  # bound: the solve's largest |residual| over every row
             if not solved:
                 residual = rows.dot(trajectory.coefficients.transpose(0, 2, 1).reshape(rows.shape[1], self.dof))
                 residual -= given
             if not residual.size:
                 return
-            worst, scale = max(residual.max(), -residual.min()), max(given.max(), -given.min())  # no temporaries
-            if worst <= CONDITION_TOLERANCE * scale or not (np.isfinite(worst) and np.isfinite(scale)):
+            if solved and bound <= CONDITION_TOLERANCE * max(abs(float(given.flat[0])), abs(float(given.flat[-1]))):
+                return  # every residual within the tolerance of two given values, so of the largest: no reduction to run
+            scale = float(max(given.max(), -given.min()))  # no temporaries
+            if solved and bound <= CONDITION_TOLERANCE * scale:  # every residual within, so the value rows' too
+                return
+            worst = float(max(residual.max(), -residual.min()))
+            if worst <= CONDITION_TOLERANCE * scale or not (math.isfinite(worst) and math.isfinite(scale)):
                 return
         structure = self._structure
         stack = trajectory._powers_first()  # (power, order, segment, joint)

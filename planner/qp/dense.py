@@ -70,19 +70,20 @@ def dense_plan(structure) -> DensePlan:
 
 def solve_dense(structure, h: np.ndarray, values: list, dof: int) -> tuple[np.ndarray, tuple]:
     """(m, dof + free, width) coefficients of X0 and N for intervals h (m,) [s] and the values of the VALUE
-    blocks; and (value rows (count, n), their right-hand sides (count, dof), residuals (count, dof)), with
-    which the motion's conditions are checked without evaluating it. Raises SolverFailure if singular."""
+    blocks; and (value rows (count, n), their right-hand sides (count, dof), residuals (count, dof), the largest
+    |residual| of every row and column), with which the motion's conditions are checked without evaluating it.
+    Raises SolverFailure if singular."""
     n, template, index, base, segment, side, power, free = structure.dense()
     scaled, count = index.size, segment.size - index.size
-    factor = h[segment]  # (E + count,) min(h_other / h_side, 1)^order for the entries, h^order for the value rows
-    if scaled:
+    factor = h.take(segment)  # (E + count,) min(h_other / h_side, 1)^order for the entries, h^order for the value rows
+    if scaled:  # (take and put: cheaper than fancy indexing on these few entries)
         ratio = factor[:scaled]
-        ratio /= h[side]
+        ratio /= h.take(side)
         np.minimum(ratio, 1.0, out=ratio)
     factor **= power
     matrix = template.copy()
     if scaled:
-        matrix[index] = base * factor[:scaled]
+        matrix.put(index, base * factor[:scaled])
     matrix = matrix.reshape(n, n).T  # the column-major matrix
     right = np.zeros((n, dof + free[0].size))
     given = structure.write_values(values, right[:count, :dof])
@@ -94,6 +95,7 @@ def solve_dense(structure, h: np.ndarray, values: list, dof: int) -> tuple[np.nd
         raise SolverFailure(SINGULAR)
     residual = matrix.dot(x)  # .dot: half the call overhead of @ on small arrays
     residual -= right
-    check_residual(residual, right)
+    worst = check_residual(residual, right)
     layout = structure.layout
-    return x.T.reshape(right.shape[1], layout.m, layout.width).transpose(1, 0, 2), (matrix[:count], right[:count, :dof], residual[:count, :dof])
+    coefficients = x.T.reshape(right.shape[1], layout.m, layout.width).transpose(1, 0, 2)
+    return coefficients, (matrix[:count], right[:count, :dof], residual[:count, :dof], worst)

@@ -20,7 +20,6 @@ import math
 import time
 
 import numpy as np
-import scipy.sparse as sparse
 
 from ..caps import CAPS
 from ..errors import InfeasibleProblem, PlannerError, SolverFailure, SolverTimeout
@@ -480,6 +479,8 @@ def collocation(space, limits: dict[str, np.ndarray], position: bool = False):
     (time units), and the quantities' names. The position's points lie inside the segments, evenly between
     its ends, when the space's conditions fix the ends to knots (their rows would only repeat the knots, and
     rounding in the null space would make a knot on a bound a spurious constraint); else they include them."""
+    import scipy.sparse as sparse  # here, not at `import planner` (~0.1 s): only the limits QP needs it
+
     layout = space.layout
     m = space.h.size
     k = np.arange(layout.width)

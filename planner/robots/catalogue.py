@@ -7,7 +7,7 @@
 
 A DH or URDF robot is built once per process per content (``spec_key``: the sha256 of its canonical spec) and
 kept in a bounded LRU (``ROBOT_CACHE_SIZE``): a body sent a thousand times, or planned and then reported, is
-parsed once. In the HTTP server process URDF builds are refused (``planner.schema.urdf_builds_deferred``): untrusted model text
+parsed once. In the HTTP server process URDF builds are refused (``planner.robots.urdf_builds_deferred``): untrusted model text
 reaches Pinocchio's native parser only in a solver worker.
 
 A file is ``{"name", "title", "source", "robot": <a DH spec of planner.robots.schema>, "closed_form"?: kind,
@@ -27,7 +27,6 @@ from importlib import resources
 from typing import Any
 
 from ..errors import InvalidProblem
-from ..schema import urdf_deferred
 from . import closed_form, schema
 from .model import Robot
 
@@ -158,13 +157,13 @@ def robot_from_spec(spec: Any) -> Robot:
 
     DH and URDF robots come from the per-process cache (built on first use), catalogue robots from ``catalogue_robot``;
     each call gets its own Pinocchio workspace on the shared model. Raises InvalidProblem for a bad spec, and
-    URDFBuildRefused for a URDF where builds are deferred (``planner.schema.urdf_builds_deferred``)."""
+    URDFBuildRefused for a URDF where builds are deferred (``planner.robots.urdf_builds_deferred``)."""
     if isinstance(spec, Robot):
         return spec
     parsed = schema.parse_robot_spec(spec)
     if isinstance(parsed, (str, schema.CatalogueRobotSpec)):
         return _own_workspace(catalogue_robot(parsed if isinstance(parsed, str) else parsed.name))
-    if isinstance(parsed, schema.URDFRobotSpec) and urdf_deferred():
+    if isinstance(parsed, schema.URDFRobotSpec) and schema.urdf_deferred():
         raise URDFBuildRefused("a URDF robot is built in a solver worker only, never in the HTTP server process")
     return _cached_build(parsed)
 

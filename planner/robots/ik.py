@@ -36,9 +36,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from ..caps import CAPS
 from ..errors import InvalidProblem, Unreachable
-from .model import TASK_VALUE_SIZE, TASKS, Robot, frame_jacobian
+from .jacobians import TASKS, frame_jacobian
+from .model import Robot
+from .targets import error_of, finite_array, gap_message, normalized_target, path_targets, shown_target
 
 DEFAULT_TOLERANCE = 1e-10
 """Target |e| (2-norm of the task error, m and rad) of a converged solution."""
@@ -59,8 +60,6 @@ JUMP_TOLERANCE = 1e-6
 """Absolute allowance (rad or m, 2-norm) of the jump test: the solver's noise on a held pose."""
 BOUND_SLACK = 1e-3
 """A joint this close to a position bound (rad or m) slides on it, for the jump test's first-order step."""
-MAX_IK_SAMPLES = int(getattr(CAPS, "max_task_samples", CAPS.max_samples))
-"""Largest number of targets of one ``inverse_kinematics_along``: the task plan's sample cap (``PLANNER_MAX_TASK_SAMPLES``)."""
 
 
 @dataclass
@@ -115,99 +114,6 @@ class IKPath:
     task_errors: np.ndarray
     threshold: float
     branch_switches: list[BranchSwitch] = field(default_factory=list)
-
-
-# ---------- targets ----------
-
-
-def normalized_target(robot: Robot, target: Any, task: str):
-    """A target as the solver uses it: a (k,) array for planar / planar_position / position, (p (3,), R (3, 3)) for pose.
-
-    A pose target is a (4, 4) homogeneous matrix, a pin.SE3, or (x, y, z, qx, qy, qz, qw)."""
-    if task == "pose":
-        if isinstance(target, pin.SE3):
-            return np.array(target.translation), np.array(target.rotation)
-        array = _finite_array(target, "target")
-        if array.shape == (4, 4):
-            rotation = array[:3, :3]
-            if np.abs(rotation @ rotation.T - np.eye(3)).max() > 1e-6 or np.linalg.det(rotation) < 0:
-                raise InvalidProblem("target: the upper-left 3x3 block of a pose must be a rotation matrix", loc=("target",))
-            return array[:3, 3].copy(), rotation.copy()
-        if array.shape == (7,):
-            norm = float(np.linalg.norm(array[3:]))
-            if abs(norm - 1.0) > 1e-6:
-                raise InvalidProblem(f"target: the quaternion (qx, qy, qz, qw) must have unit norm, got {norm:.9g}", loc=("target",))
-            qx, qy, qz, qw = array[3:] / norm
-            return array[:3].copy(), pin.Quaternion(qw, qx, qy, qz).toRotationMatrix()
-        raise InvalidProblem(f"target: a pose is a 4x4 matrix or (x, y, z, qx, qy, qz, qw), got shape {array.shape}", loc=("target",))
-    array = _finite_array(target, "target")
-    size = TASK_VALUE_SIZE[task]
-    if array.shape != (size,):
-        raise InvalidProblem(f"target: a {task} target has {size} values, got shape {array.shape}", loc=("target",))
-    return array
-
-
-def _finite_array(value: Any, field_name: str) -> np.ndarray:
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidProblem(f"{field_name} must be numbers", loc=(field_name,)) from None
-    if not np.isfinite(array).all():
-        raise InvalidProblem(f"{field_name} holds a non-finite number (NaN or infinity): targets must be finite", loc=(field_name,))
-    return array
-
-
-def task_error_vector(placement: pin.SE3, goal, task: str) -> np.ndarray:
-    """Target minus achieved, world frame: (k,) with the task's rows (pose: p_t - p, log3(R_t R^T))."""
-    return _error(placement.translation, placement.rotation, goal, task)
-
-
-def _error(p: np.ndarray, rotation: np.ndarray, goal, task: str) -> np.ndarray:
-    if task == "pose":
-        target_p, target_r = goal
-        error = np.empty(6)
-        error[:3] = target_p - p
-        error[3:] = pin.log3(target_r.dot(rotation.T))  # ndarray.dot: a third of matmul's overhead on 3x3
-        return error
-    if task == "position":
-        return goal - p
-    if task == "planar_position":
-        return goal - p[:2]
-    phi = math.atan2(rotation[1, 0], rotation[0, 0])
-    delta = goal[2] - phi
-    delta -= 2.0 * math.pi * math.floor((delta + math.pi) / (2.0 * math.pi))
-    return np.array([goal[0] - p[0], goal[1] - p[1], delta])
-
-
-UNITS_HINT_RATIO = 10.0
-"""A target farther from the closest tip position than this many times the tip's distance from the base (there) is
-most likely in the wrong unit: the unreachable message says lengths are in metres."""
-
-
-def _gap(task: str, error: np.ndarray, tip: np.ndarray) -> str:
-    """How far the closest configuration found leaves the target: position gap [m], orientation gap [rad] (task rows),
-    and a units hint when the gap dwarfs the arm's own size."""
-    rows = TASKS[task]
-    position = float(np.linalg.norm([e for e, r in zip(error, rows) if r < 3]))
-    angle = float(np.linalg.norm([e for e, r in zip(error, rows) if r >= 3]))
-    parts = [f"the closest the tip gets is {position:.3g} m from the target's position"]
-    if any(r >= 3 for r in rows):
-        parts.append(f"{angle:.3g} rad from its orientation")
-    text = " and ".join(parts)
-    reach = float(np.linalg.norm(tip[:2] if task in ("planar", "planar_position") else tip))
-    if position > UNITS_HINT_RATIO * max(reach, 1e-9):
-        text += (
-            f": the target is {position:.3g} m away from anything the tip reaches (it gets {reach:.3g} m from the base), "
-            "and lengths are in metres: a path in millimetres is 1000 times too far"
-        )
-    return text
-
-
-def _shown_target(goal, task: str) -> list[float]:
-    if task == "pose":
-        p, rotation = goal
-        return [*map(float, p), *map(float, pin.Quaternion(rotation).coeffs())]
-    return [float(v) for v in goal]
 
 
 # ---------- the damped least-squares iteration ----------
@@ -284,7 +190,7 @@ class _Solver:
                 q = np.minimum(np.maximum(q, self.lower), self.upper)
             state = self.kinematics(q)
         jacobian, p, rotation = state
-        error = _error(p, rotation, goal, self.task)
+        error = error_of(p, rotation, goal, self.task)
         norm = math.sqrt(float(error @ error))
         mu = MU_INITIAL
         iterations = 0
@@ -292,7 +198,7 @@ class _Solver:
             iterations += 1
             trial = self.bounded_step(q, jacobian, error, mu * norm * norm + LAMBDA_FLOOR)
             trial_state = self.kinematics(trial)
-            trial_error = _error(trial_state[1], trial_state[2], goal, self.task)
+            trial_error = error_of(trial_state[1], trial_state[2], goal, self.task)
             trial_norm = math.sqrt(float(trial_error @ trial_error))
             if trial_norm < norm:
                 q, state, error, norm = trial, trial_state, trial_error, trial_norm
@@ -508,11 +414,11 @@ def inverse_kinematics_along(
     _check_options(tolerance, max_iterations)
     if not (isinstance(branch_jump_threshold, (int, float)) and branch_jump_threshold > 0):
         raise InvalidProblem(f"branch_jump_threshold must be a number > 0 (rad or m), got {branch_jump_threshold!r}", loc=("branch_jump_threshold",))
-    goals = _targets(robot, targets, task)
+    goals = path_targets(robot, targets, task)
     count = len(goals)
     instants = None
     if times is not None:
-        instants = _finite_array(times, "times")
+        instants = finite_array(times, "times")
         if instants.shape != (count,):
             raise InvalidProblem(f"times has shape {instants.shape} but there are {count} targets", loc=("times",))
     solver = _Solver(robot, task, tolerance, max_iterations, respect_limits)
@@ -530,7 +436,7 @@ def inverse_kinematics_along(
         predicted = _extrapolated(q_all, i) if i >= 2 else previous
         task_step = None
         if i >= 1:  # the joint step the task motion asks for, to first order: J+ (r_i - r(q_(i-1))) at q_(i-1)
-            task_step = solver.bounded_pseudo_inverse(previous, state[0], _error(state[1], state[2], goal, task))
+            task_step = solver.bounded_pseudo_inverse(previous, state[0], error_of(state[1], state[2], goal, task))
         steps = 0
         if seeds:
             q, error, norm, steps, state = solver.solve(seeds[0], goal)
@@ -556,16 +462,16 @@ def inverse_kinematics_along(
         iterations[i] = steps
         if norm > tolerance:
             when = "" if instants is None else f" (t = {instants[i]:.9g} s)"
-            shown = _shown_target(goal, task)
+            shown = shown_target(goal, task)
             raise Unreachable(
-                f"target {i}{when} of the {task} path is unreachable: {_gap(task, error, state[1])} (residual {norm:.3g} after {steps} "
+                f"target {i}{when} of the {task} path is unreachable: {gap_message(task, error, state[1])} (residual {norm:.3g} after {steps} "
                 f"iterations, tolerance {tolerance:g}{', within the joint position limits' if respect_limits else ''}); "
                 f"target {[round(v, 9) for v in shown]}",
                 loc=("targets", i),
                 details={"index": i, "time": None if instants is None else float(instants[i]), "target": shown, "residual": float(norm)},
             )
         if task_step is not None:  # and at q_i, back to the previous target: the larger of the two first-order steps
-            back = solver.bounded_pseudo_inverse(q, state[0], _error(state[1], state[2], goals[i - 1], task), outward_only=False)
+            back = solver.bounded_pseudo_inverse(q, state[0], error_of(state[1], state[2], goals[i - 1], task), outward_only=False)
             explained[i] = max(_norm(task_step), _norm(back)) * (1.0 + (avoidance.largest_share if avoidance is not None else 0.0))
         q_all[i] = q
         residuals[i] = norm
@@ -598,36 +504,3 @@ def _check_options(tolerance: float, max_iterations: int) -> None:
         raise InvalidProblem(f"tolerance must be a finite number > 0, got {tolerance!r}", loc=("tolerance",))
     if not (isinstance(max_iterations, int) and 1 <= max_iterations <= 10_000):
         raise InvalidProblem(f"max_iterations must be an integer in [1, 10000], got {max_iterations!r}", loc=("max_iterations",))
-
-
-def _targets(robot: Robot, targets: Any, task: str) -> list:
-    """The targets as the solver's goals; arrays are checked in one pass ((N, k), (N, 7) or (N, 4, 4) poses)."""
-    items = targets
-    if isinstance(targets, (list, tuple)) and targets and isinstance(targets[0], pin.SE3):
-        items = [np.array(t.homogeneous) for t in targets]
-    array = _finite_array(items, "targets")
-    count = len(array) if array.ndim else 0
-    if count == 0:
-        raise InvalidProblem("targets is empty: give at least one target", loc=("targets",))
-    if count > MAX_IK_SAMPLES:
-        raise InvalidProblem(f"targets has {count} entries, above the cap {MAX_IK_SAMPLES} (PLANNER_MAX_TASK_SAMPLES)", loc=("targets",))
-    size = TASK_VALUE_SIZE[task]
-    if task == "pose" and array.shape[1:] == (4, 4):
-        rotations = array[:, :3, :3]
-        error = np.abs(rotations @ rotations.transpose(0, 2, 1) - np.eye(3)).max(axis=(1, 2))
-        bad = np.flatnonzero((error > 1e-6) | (np.linalg.det(rotations) < 0))
-        if bad.size:
-            raise InvalidProblem(f"targets[{bad[0]}]: the upper-left 3x3 block of a pose must be a rotation matrix", loc=("targets", int(bad[0])))
-        return list(zip(array[:, :3, 3], rotations))
-    if array.ndim != 2 or array.shape[1] != size:
-        also = " or (N, 4, 4) poses" if task == "pose" else ""
-        raise InvalidProblem(f"targets: give (N, {size}) {task} values{also}, got shape {array.shape}", loc=("targets",))
-    if task == "pose":
-        norms = np.linalg.norm(array[:, 3:], axis=1)
-        bad = np.flatnonzero(np.abs(norms - 1.0) > 1e-6)
-        if bad.size:
-            raise InvalidProblem(
-                f"targets[{bad[0]}]: the quaternion (qx, qy, qz, qw) must have unit norm, got {norms[bad[0]]:.9g}", loc=("targets", int(bad[0]))
-            )
-        return [(row[:3], pin.Quaternion(row[6], row[3], row[4], row[5]).normalized().toRotationMatrix()) for row in array]
-    return list(array)

@@ -6,7 +6,9 @@
     robot.jacobian_derivative(q, dq)   # (6, dof): dJ/dt along dq, so that the tip's (linear, angular) acceleration is J ddq + Jdot dq
     robot.task_value(q, "planar")      # (3,) x, y [m], phi [rad] (rotation about the base z axis)
     robot.task_jacobian(q, "planar")   # (3, dof): the rows vx, vy, wz of the Jacobian
-    robot.inverse_kinematics(target, "pose", q0)   # IKResult(q, residual, iterations, converged)
+
+Inverse kinematics takes a Robot (``planner.robots.ik``: ``inverse_kinematics(robot, target, "pose", q0)`` ->
+IKResult(q, residual, iterations, converged), ``task_error(robot, q, target, task)``).
 
 Tasks (``TASKS``): ``planar`` (x, y, phi) and ``planar_position`` (x, y) for robots that move in their base xy
 plane; ``position`` (x, y, z); ``pose`` (position + orientation: a target is a (4, 4) matrix or a (7,) vector
@@ -18,6 +20,7 @@ processes).
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable
 from typing import Any
@@ -27,16 +30,11 @@ import pinocchio as pin
 
 from ..errors import InvalidProblem
 from . import schema
+from .jacobians import PLANAR_TASKS, TASKS, frame_jacobian, frame_jacobian_derivative
 from .urdf import NO_LIMIT, WORLD_FRAME, inspect_urdf
 
-TASKS: dict[str, tuple[int, ...]] = {"planar": (0, 1, 5), "planar_position": (0, 1), "position": (0, 1, 2), "pose": (0, 1, 2, 3, 4, 5)}
-"""Task name -> the rows of the world-aligned Jacobian (vx, vy, vz, wx, wy, wz) it keeps."""
-TASK_VALUE_SIZE = {"planar": 3, "planar_position": 2, "position": 3, "pose": 7}
-"""Length of a task value: pose is x, y, z and the unit quaternion qx, qy, qz, qw."""
-PLANAR_TASKS = ("planar", "planar_position")
 PLANAR_TOLERANCE = 1e-9
 """A robot moves in its base xy plane if the z, wx, wy rows of its Jacobian (and the tip's tilt) stay below this."""
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 REVOLUTE_JOINTS = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 PRISMATIC_JOINTS = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 
@@ -53,11 +51,6 @@ def _translation(x: float = 0.0, y: float = 0.0, z: float = 0.0) -> pin.SE3:
     return pin.SE3(np.eye(3), np.array([x, y, z]))
 
 
-def wrap_angle(angle: float) -> float:
-    """angle in (-pi, pi]."""
-    return angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
-
-
 def _limit(value: float) -> float:
     """A Pinocchio bound: +-inf (its sign kept) from NO_LIMIT on (Pinocchio's own "no limit" is the largest double)."""
     return math.copysign(math.inf, value) if abs(value) >= NO_LIMIT else float(value)
@@ -69,19 +62,6 @@ def frame_id(model: pin.Model, name: str) -> int:
     if model.existFrame(name, pin.FrameType.BODY):
         return model.getFrameId(name, pin.FrameType.BODY)
     return model.getFrameId(name)
-
-
-def frame_jacobian(model: pin.Model, data: pin.Data, q: np.ndarray, frame: int) -> np.ndarray:
-    """(6, nv) world-aligned Jacobian of a frame at q (rows vx, vy, vz, wx, wy, wz), also for one joint (eigenpy hands a
-    6 x 1 matrix back as a (6,) vector)."""
-    return np.asarray(pin.computeFrameJacobian(model, data, q, frame, LWA)).reshape(6, model.nv)
-
-
-def frame_jacobian_derivative(model: pin.Model, data: pin.Data, q: np.ndarray, dq: np.ndarray, frame: int) -> np.ndarray:
-    """(6, nv) time derivative of ``frame_jacobian`` along dq."""
-    pin.computeJointJacobiansTimeVariation(model, data, q, dq)
-    pin.updateFramePlacement(model, data, frame)
-    return np.asarray(pin.getFrameJacobianTimeVariation(model, data, frame, LWA)).reshape(6, model.nv)
 
 
 class Robot:
@@ -127,6 +107,16 @@ class Robot:
         self._upper = self.position_limits[:, 1].copy()
         self._revolute = np.array([t == "revolute" for t in self.joint_types])
         self.planar = self._moves_in_plane()
+
+    def with_position_limits(self, lower: np.ndarray, upper: np.ndarray) -> Robot:
+        """A copy with position limits lower, upper (dof,) [rad or m, +-inf where absent]: the same Pinocchio model and
+        other limits, its own ``data`` workspace."""
+        limits = np.column_stack([np.asarray(lower, dtype=float).reshape(self.dof), np.asarray(upper, dtype=float).reshape(self.dof)])
+        bounded = copy.copy(self)
+        bounded.data = self.model.createData()
+        bounded.position_limits = limits
+        bounded._lower, bounded._upper = limits[:, 0].copy(), limits[:, 1].copy()
+        return bounded
 
     # ---------- construction ----------
 
@@ -362,31 +352,6 @@ class Robot:
     def singular_values(self, q: Any, task: str = "pose") -> np.ndarray:
         """Singular values of the task Jacobian at q, descending (min(k, dof) values; units mix m and rad)."""
         return np.linalg.svd(self.task_jacobian(q, task), compute_uv=False)
-
-    def task_error(self, q: Any, target: Any, task: str = "pose") -> tuple[float, float]:
-        """(position error [m], orientation error [rad]) of the tip at q against a target, by forward kinematics."""
-        from .ik import normalized_target, task_error_vector
-
-        rows = self._task(task)
-        goal = normalized_target(self, target, task)
-        error = task_error_vector(self.placement(q), goal, task)
-        linear = [i for i, r in enumerate(rows) if r < 3]
-        angular = [i for i, r in enumerate(rows) if r >= 3]
-        return float(np.linalg.norm(error[linear])), float(np.linalg.norm(error[angular])) if angular else 0.0
-
-    # ---------- inverse kinematics (planner.robots.ik) ----------
-
-    def inverse_kinematics(self, target: Any, task: str, initial_configuration: Any, **options):
-        """See ``planner.robots.ik.inverse_kinematics``."""
-        from .ik import inverse_kinematics
-
-        return inverse_kinematics(self, target, task, initial_configuration, **options)
-
-    def inverse_kinematics_along(self, targets: Any, task: str, initial_configuration: Any, branch_jump_threshold: float = 0.5, **options):
-        """See ``planner.robots.ik.inverse_kinematics_along``."""
-        from .ik import inverse_kinematics_along
-
-        return inverse_kinematics_along(self, targets, task, initial_configuration, branch_jump_threshold, **options)
 
     # ---------- description ----------
 

@@ -24,6 +24,9 @@ Every rule broken is an ``InvalidProblem`` naming the field, the rule and the fi
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+from collections.abc import Iterator
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -32,8 +35,8 @@ from pydantic import AllowInfNan, BaseModel, ConfigDict, Discriminator, Field, S
 from ..caps import CAPS
 from ..errors import InvalidProblem
 from ..messages import bounded_text, shown_value
-from ..schema import Number, rule_error
-from .orientation import ORIENTATION_WORDS, QUATERNION_TOLERANCE, unit_quaternion
+from ..types import Number, rule_error
+from .orientation import ORIENTATION_WORDS, QUATERNION_TOLERANCE, euler_sequence_error, from_euler, unit_quaternion
 
 MAX_URDF_CHARS = CAPS.max_urdf_chars
 """Largest URDF string accepted, in characters (``PLANNER_MAX_URDF_CHARS``)."""
@@ -41,6 +44,29 @@ MAX_ROBOT_JOINTS = CAPS.max_joints
 """Largest number of DH rows (and of URDF joints kept): the planner's joint cap (``PLANNER_MAX_JOINTS``)."""
 ROTATION_TOLERANCE = 1e-9
 """A given rotation matrix must be orthonormal (and right-handed) to this accuracy."""
+
+
+_URDF_DEFERRED: contextvars.ContextVar[bool] = contextvars.ContextVar("planner_urdf_builds_deferred", default=False)
+
+
+@contextlib.contextmanager
+def urdf_builds_deferred() -> Iterator[None]:
+    """Within this context (and the threads started from it, which copy ``contextvars``), a URDF robot is never built:
+    a request model validates its spec's shape and size only and leaves the robot pending (``Problem.robot_pending``:
+    the joint count, the robot's limits and every rule that reads them are checked where the body is validated again,
+    in a solver worker), and ``planner.robots.robot_from_spec`` refuses it. The HTTP server serves every request in
+    it: untrusted model text reaches Pinocchio's native parser in a solver worker only, never in the server process."""
+    token = _URDF_DEFERRED.set(True)
+    try:
+        yield
+    finally:
+        _URDF_DEFERRED.reset(token)
+
+
+def urdf_deferred() -> bool:
+    """True where URDF builds are deferred (``urdf_builds_deferred``)."""
+    return _URDF_DEFERRED.get()
+
 
 PositiveLimit = Annotated[float, Strict(), AllowInfNan(False), Field(gt=0, le=CAPS.max_abs_value)]
 Vector3 = Annotated[list[Number], Field(min_length=3, max_length=3)]
@@ -83,8 +109,6 @@ class PoseParts(BaseModel):
             if getattr(self, name) is not None:
                 _check_rotation(np.array(getattr(self, name), dtype=float), name)
         if self.euler is not None:
-            from ..task.orientation import euler_sequence_error  # the task path's Euler rules (imported late: planner.task needs planner.robots)
-
             error = "euler angles need their axis sequence, e.g. 'ZYX' (intrinsic) or 'xyz' (extrinsic)" if self.sequence is None else None
             error = error or euler_sequence_error(self.sequence)
             if error:
@@ -131,8 +155,6 @@ def pose_matrix(pose: Any) -> np.ndarray:
     elif pose.rotation is not None or pose.matrix is not None:
         matrix[:3, :3] = pose.rotation if pose.rotation is not None else pose.matrix
     elif pose.euler is not None:
-        from ..task.orientation import from_euler
-
         matrix[:3, :3] = from_euler(pose.euler, pose.sequence, bool(pose.degrees))
     return matrix
 

@@ -1,6 +1,7 @@
 """The task-space view of any joint motion: forward kinematics at sample instants and the singularity report.
 
     report = forward_report(plan.trajectory, catalogue_robot("rp-planar"), plan.sample_times)   # seed 003 Ex. 4, Fig. 9
+    body = plan_response(plan)          # planner.contract.response(plan) + "task_space" for a plan with a robot
 
 ``singularity_report`` is shared with the task planner: the smallest singular value sigma_min of the task
 Jacobian along the motion, its instant (refined between samples when the motion can be evaluated anywhere), and
@@ -13,7 +14,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..contract import response, to_json_types
 from ..errors import InvalidProblem
+from ..sampling import sample_times
 from .kinematics import smallest_singular_values
 
 DEFAULT_SINGULAR_THRESHOLD = 1e-3
@@ -107,3 +110,20 @@ def forward_report(trajectory, robot, sample_times, task: str | None = None, *, 
     )
     report["singularity"]["samples"] = sigma
     return report
+
+
+def plan_response(plan, fields: tuple[str, ...] | None = None, lists: bool = True, release: bool = False) -> dict:
+    """``planner.contract.response(plan, fields, lists, release)`` plus ``task_space`` (forward_report at the
+    sample instants, as JSON types) when ``plan.robot`` is not None and ``fields`` is None or names it.
+
+    The task space is evaluated before the response may release the trajectory's derivative table."""
+    robot = plan.robot
+    with_task_space = robot is not None and (fields is None or "task_space" in fields)
+    if with_task_space:
+        trajectory = plan.trajectory
+        times = sample_times(plan.problem, trajectory.start_time, trajectory.end_time)
+        task_space = to_json_types(forward_report(trajectory, robot, times))
+    body = response(plan, fields=fields, lists=lists, release=release)
+    if with_task_space:
+        body["task_space"] = task_space
+    return body

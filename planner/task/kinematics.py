@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..robots import TASKS
-from ..robots.model import frame_jacobian, frame_jacobian_derivative
+from ..robots.jacobians import frame_jacobian, frame_jacobian_derivative
 from .paths import TaskSamples
 
 PSEUDO_INVERSE_RCOND = 1e-12

@@ -15,30 +15,47 @@ baseline, methods: {name: {status, duration, ...}}, fastest, fastest_same_path},
   exceeds a limit between grid points). ``path_error`` is how far the spline's tip leaves the task path, by
   forward kinematics at the midpoints between the IK samples. It starts and ends at rest. A jerk limit or task
   limits are not TOPP-RA constraints here: then it is not_applicable (``duration_ignoring_jerk`` for jerk).
-- ``ruckig`` and ``optimized_durations``: not_applicable: both leave the task path.
+- the methods that neither are the baseline nor time a path given as geometry (``MinTimeMethod.along_path``; ``ruckig``
+  and ``optimized_durations`` today): not_applicable, as they leave the task path.
+
+The methods, their order and their flags come from the registry (``planner.min_time.methods.METHODS``).
 """
 
 from __future__ import annotations
 
 import time
-from types import SimpleNamespace
 from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field, Strict, TypeAdapter, model_validator
 
 from ..caps import CAPS
+from ..contract import to_json_types
 from ..errors import InvalidProblem, PlannerError
+from ..families.cubic_spline import FAMILY as CUBIC_SPLINE
 from ..limits import LIMIT_TOLERANCE
-from ..plan import validate
+from ..min_time import min_time as joint_min_time
+from ..min_time.method import MinTimeMethod
+from ..min_time.methods import BASELINE, METHODS
 from ..robots import robot_from_spec
-from ..schema import StrictInt, rule_error
+from ..types import StrictInt, rule_error
+from ..validation import validate
 from .kinematics import achieved_task, joint_derivatives, robot_task, targets_of
 from .plan import TaskPlan, build_path, follow_path, path_space
 from .schema import TaskPlanRequest
 
-METHOD_NAMES = ("uniform_scaling", "toppra", "ruckig", "optimized_durations")
-LEAVES_PATH = "it leaves the task path: a task-space minimum time keeps the tip on the path (uniform_scaling, toppra)"
+
+def keeps_task_path(name: str) -> bool:
+    """Whether a registered method keeps the tip on the task path: the baseline (the timing law scaled) and the methods
+    that time a path given as geometry (``MinTimeMethod.along_path``)."""
+    return name == BASELINE or METHODS[name].along_path is not None
+
+
+def leaves_path_message(name: str) -> str:
+    keeping = ", ".join(n for n in METHODS if keeps_task_path(n))
+    return f"{name} is not applicable: it leaves the task path: a task-space minimum time keeps the tip on the path ({keeping})"
+
+
 PATH_ERROR_NOTE_TOLERANCE = 1e-6
 """A joint spline path whose tip leaves the task path by more than this (m or rad) gets a note to raise path_samples."""
 
@@ -46,7 +63,7 @@ PATH_ERROR_NOTE_TOLERANCE = 1e-6
 class TaskMinTimeRequest(TaskPlanRequest):
     """A task-plan body with the min-time options: minimum time along the same task path."""
 
-    methods: Annotated[list[Literal["uniform_scaling", "toppra", "ruckig", "optimized_durations"]], Field(min_length=1, max_length=4)] | None = Field(
+    methods: Annotated[list[Literal[tuple(METHODS)]], Field(min_length=1, max_length=len(METHODS))] | None = Field(
         None, description="Methods to run (default all), answered in this order."
     )
     path_samples: StrictInt = Field(201, ge=4, le=CAPS.max_task_samples, description="toppra: IK samples in s of the joint path spline q(s).")
@@ -64,7 +81,7 @@ class TaskMinTimeRequest(TaskPlanRequest):
 
     @property
     def method_list(self) -> list[str]:
-        return list(self.methods) if self.methods is not None else list(METHOD_NAMES)
+        return list(self.methods) if self.methods is not None else list(METHODS)
 
 
 _ADAPTER = TypeAdapter(TaskMinTimeRequest)
@@ -137,7 +154,7 @@ def joint_path(request: TaskPlanRequest, robot, samples: int):
     ends = np.array([0, -1])
     slopes, _, _ = joint_derivatives(robot, task, ik.q[ends], geometry.velocity[ends], geometry.acceleration[ends])
     body = {
-        "method": "cubic_spline",
+        "method": CUBIC_SPLINE.name,
         "times": s.tolist(),
         "positions": ik.q.tolist(),
         "start_velocity": slopes[0].tolist(),
@@ -157,59 +174,34 @@ def path_error(trajectory, robot, space: str, path, s: np.ndarray) -> dict:
     return {"position": float(position.max()), "orientation": float(orientation.max()), "s": float(middle[int(np.argmax(position + orientation))])}
 
 
-def _toppra(request: TaskMinTimeRequest, robot, plan: TaskPlan) -> dict:
-    from ..min_time.normalization import Normalization, certification_factor, limit_ratios
-    from ..min_time.toppra_method import retime
-
-    honoured = {q: v for q, v in plan.limits.items() if q in ("velocity", "acceleration")}
-    if not honoured:
-        return {"status": "not_applicable", "message": "toppra needs a joint velocity or acceleration limit (the robot's or the body's)"}
+def _along_path(method: MinTimeMethod, request: TaskMinTimeRequest, robot, plan: TaskPlan) -> dict:
+    """The entry of a method that times a path given as geometry (``MinTimeMethod.along_path``): the joint path
+    spline q(s) through IK at ``path_samples`` values of s, timed by the method under the joint limits."""
     if plan.task_limits:
-        return {"status": "not_applicable", "message": "task_limits are not TOPP-RA joint constraints here: use uniform_scaling"}
-    limits = {q: np.where(np.isfinite(v), v, CAPS.max_abs_value) for q, v in honoured.items()}
+        return {"status": "not_applicable", "message": f"task_limits are not joint constraints of {method.name} here: use {BASELINE}"}
+    limits = {q: np.where(np.isfinite(v), v, CAPS.max_abs_value) for q, v in plan.limits.items()}
     trajectory, s, ik, path = joint_path(request, robot, request.path_samples)
     fidelity = path_error(trajectory, robot, path_space(request), path, s)
-    normalization = Normalization.of(trajectory, limits)
-    retiming = retime(SimpleNamespace(toppra=SimpleNamespace(gridpoints=request.gridpoints)), trajectory, normalization)
-    raw = retiming.motion
-    raw_ratios = limit_ratios(raw, normalization.limits)
-    k = certification_factor(raw_ratios)
-    certified = raw.scale_time(k) if k > 1 else raw
-    ratio = normalization.limit_ratio(certified, list(limits))
-    notes = list(retiming.notes)
-    if k > 1:
-        worst = max(raw_ratios, key=raw_ratios.get)
-        notes.append(
-            f"toppra's profile exceeds the {worst} limit by {100 * (raw_ratios[worst] - 1):.3g} % between grid points (exact check): its time is scaled by {k:.9g}"
+    options = None
+    if method.Options is not None:  # the task request's flat fields named like the method's options (toppra: gridpoints)
+        options = method.Options.model_validate(
+            {name: getattr(request, name) for name in method.Options.model_fields if name in type(request).model_fields}
         )
+    entry = dict(method.along_path(trajectory, limits, options).entry)
+    notes = list(entry.pop("notes", []))
     if max(fidelity["position"], fidelity["orientation"]) > PATH_ERROR_NOTE_TOLERANCE:
         notes.append(
             f"the joint path spline leaves the task path by up to {max(fidelity['position'], fidelity['orientation']):.3g} (m or rad): raise path_samples"
         )
     notes.append("retimed from rest to rest along the path (the timing law's boundary speeds are not kept)")
-    entry = {
-        "gridpoints": request.gridpoints,
-        "path_samples": request.path_samples,
-        "raw_duration": normalization.duration(raw.duration),
-        "raw_max_limit_ratio": max(raw_ratios.values()),
-        "max_limit_ratio": ratio,
-        "path_error": fidelity,
-        "ik_iterations": int(ik.iterations.sum()),
-        "verification": "exact peaks of the retimed joint path spline",
-        "notes": notes,
-    }
-    if ratio > 1 + LIMIT_TOLERANCE:
-        return {"status": "failed", **entry, "message": f"the certified profile is still {ratio:.6g} x a limit (exact check)"}
-    duration = normalization.duration(certified.duration)
-    if "jerk" in plan.limits:
-        return {
-            "status": "not_applicable",
-            **entry,
-            "duration_ignoring_jerk": duration,
-            "message": "TOPP-RA cannot honour the jerk limit (its acceleration jumps at every grid point); duration_ignoring_jerk is its "
-            "certified duration under the velocity and acceleration limits alone",
-        }
-    return {"status": "ok", "duration": duration, **entry}
+    entry.update(
+        path_samples=request.path_samples,
+        path_error=fidelity,
+        ik_iterations=int(ik.iterations.sum()),
+        verification="exact peaks of the retimed joint path spline",
+        notes=notes,
+    )
+    return entry
 
 
 def _guarded(function, *args) -> tuple[dict, float]:
@@ -225,26 +217,25 @@ def _guarded(function, *args) -> tuple[dict, float]:
 
 def solve_task_min_time(request: TaskMinTimeRequest, time_budget_s: float | None = None) -> dict:
     """Compare the methods on a validated task min-time request (plain JSON types)."""
-    from ..min_time import to_json_types
-
     robot = robot_from_spec(request.robot)
     started = time.perf_counter()
     uniform, plan = _uniform(request, robot)
     uniform_time = time.perf_counter() - started
     if not plan.limits and not plan.task_limits:
         raise InvalidProblem("a task min-time needs limits: the robot has none and the body gives none (limits or task_limits)", loc=("limits",))
-    results = {"uniform_scaling": (uniform, uniform_time)}
+    results = {BASELINE: (uniform, uniform_time)}
     for name in request.method_list:
-        if name == "toppra":
-            results[name] = _guarded(_toppra, request, robot, plan)
-        elif name in ("ruckig", "optimized_durations"):
-            results[name] = ({"status": "not_applicable", "message": f"{name} is not applicable: {LEAVES_PATH}"}, 0.0)
-    same_path = {"uniform_scaling": True, "toppra": True, "ruckig": False, "optimized_durations": False}
+        method = METHODS[name]
+        if method.along_path is not None:
+            results[name] = _guarded(_along_path, method, request, robot, plan)
+        elif name != BASELINE:
+            results[name] = ({"status": "not_applicable", "message": leaves_path_message(name)}, 0.0)
     uniform_duration = uniform.get("duration") if uniform["status"] == "ok" else None
     methods = {}
     for name in request.method_list:
         entry, seconds = results[name]
-        entry = {**entry, "solve_time_s": seconds, "same_path": same_path[name], "through_knots": same_path[name]}
+        same_path = METHODS[name].same_path
+        entry = {**entry, "solve_time_s": seconds, "same_path": same_path, "through_knots": same_path}
         if entry["status"] == "ok" and uniform_duration:
             entry["ratio_to_uniform"] = entry["duration"] / uniform_duration
         methods[name] = entry
@@ -270,3 +261,11 @@ def solve_task_min_time(request: TaskMinTimeRequest, time_budget_s: float | None
 def task_min_time(body, time_budget_s: float | None = None) -> dict:
     """Validate a task min-time body and compare the methods."""
     return solve_task_min_time(parse_task_min_time(body), time_budget_s)
+
+
+def min_time(body, time_budget_s: float | None = None) -> dict:
+    """The minimum time of any min-time body, plain JSON types: a task-plan body (``"method": "task_plan"``) along its
+    task path, any other as a joint plan's (``planner.min_time.min_time``). The answer of the min-time kind."""
+    if isinstance(body, dict) and body.get("method") == "task_plan":
+        return to_json_types(task_min_time(body, time_budget_s=time_budget_s))
+    return joint_min_time(body, time_budget_s=time_budget_s)

@@ -9,7 +9,8 @@ Conventions, stated once:
 - **Euler angles** ``[a1, a2, a3]`` with ``sequence``, three axis letters: upper case (``"YXY"``) is
   *intrinsic*, about the moving axes, R = R_Y(a1) R_X(a2) R_Y(a3) (seed 004 Ex. 2); lower case (``"yxy"``) is
   *extrinsic*, about the fixed axes, R = R_y(a3) R_x(a2) R_y(a1). Radians unless ``degrees``. (scipy's
-  ``Rotation.from_euler`` convention.)
+  ``Rotation.from_euler`` convention; the rule and the rotation are ``planner.robots.orientation``'s, which robot
+  poses read too.)
 
 The geodesic from R_start to R_goal: the relative rotation R_start^T R_goal = Rot(r, theta), axis r in the
 start frame, theta in [0, pi]; R(s) = R_start Rot(r, s theta), s in [0, 1] (slerp), so the angular velocity in
@@ -25,20 +26,6 @@ from ..robots.orientation import unit_quaternion
 
 MATRIX_TOLERANCE = 1e-6
 """max |R^T R - I| accepted for a given rotation matrix (printed matrices carry 4-6 digits)."""
-EULER_AXES = frozenset("xyz")
-
-
-def euler_sequence_error(sequence: str) -> str | None:
-    """Why an Euler axis sequence is invalid, or None: three letters of x/y/z, all upper (intrinsic) or all lower
-    (extrinsic), no axis twice in a row."""
-    if len(sequence) != 3 or not set(sequence.lower()) <= EULER_AXES or not (sequence.isupper() or sequence.islower()):
-        return (
-            f"sequence {sequence!r} must be three axis letters of x, y, z, all upper case (intrinsic, about the moving axes, "
-            "e.g. 'YXY') or all lower case (extrinsic, about the fixed axes, e.g. 'yxy')"
-        )
-    if sequence[0].lower() == sequence[1].lower() or sequence[1].lower() == sequence[2].lower():
-        return f"sequence {sequence!r} repeats an axis in a row: consecutive rotations must be about different axes (e.g. 'ZYZ', 'XYZ')"
-    return None
 
 
 def from_quaternion(quaternion) -> np.ndarray:
@@ -57,14 +44,6 @@ def from_matrix(matrix) -> np.ndarray:
         raise ValueError("matrix has determinant -1: a reflection, not a rotation")
     u, _, vt = np.linalg.svd(m)
     return u @ vt
-
-
-def from_euler(angles, sequence: str, degrees: bool = False) -> np.ndarray:
-    """(3, 3) rotation of Euler angles about ``sequence`` (upper case intrinsic, lower case extrinsic)."""
-    error = euler_sequence_error(sequence)
-    if error:
-        raise ValueError(error)
-    return Rotation.from_euler(sequence, np.asarray(angles, dtype=float), degrees=degrees).as_matrix()
 
 
 def axis_angle(rotation: np.ndarray) -> tuple[np.ndarray, float]:

@@ -29,10 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..families.cubic_spline import FAMILY as CUBIC_SPLINE
 from .orientation import Geodesic, orientation_error
 
-SPACES = ("planar", "position", "pose")
-TASK_DIMENSION = {"planar": 3, "position": 3, "pose": 6}
 POSITION_DIMENSION = {"planar": 2, "position": 3, "pose": 3}
 
 
@@ -178,7 +177,7 @@ class WaypointsPath:
         if space == "planar":
             values = np.column_stack([values, [p.angle for p in poses]])
         boundary = "natural" if len(poses) > 2 else "clamped"
-        body = {"method": "cubic_spline", "times": self.knots.tolist(), "positions": values.tolist(), "boundary": boundary}
+        body = {"method": CUBIC_SPLINE.name, "times": self.knots.tolist(), "positions": values.tolist(), "boundary": boundary}
         if boundary == "clamped":  # two poses: the line (end slopes of the chord)
             chord = (values[1] - values[0]).tolist()
             body.update(start_velocity=chord, end_velocity=chord)

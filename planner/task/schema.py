@@ -25,9 +25,11 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Strict, Tag, model_validator
 
 from ..caps import CAPS
-from ..robots.orientation import ORIENTATION_WORDS, RPY_SEQUENCE
+from ..families import FAMILIES
+from ..robots.orientation import ORIENTATION_WORDS, RPY_SEQUENCE, euler_sequence_error, from_euler
 from ..robots.schema import RobotSpec
-from ..schema import Limits, Number, PositiveNumber, StrictInt, check_times, rule_error
+from ..schema import Limits
+from ..types import Number, PositiveNumber, StrictInt, check_times, rule_error
 from . import orientation as orientations
 from .paths import POSITION_DIMENSION, PoseValue
 
@@ -37,6 +39,8 @@ MAX_TASK_SAMPLES = CAPS.max_task_samples
 MAX_WAYPOINTS = min(CAPS.max_knots, CAPS.max_task_samples)
 """Poses of a waypoints path, and joint_spline knots: each is an inverse kinematics solve."""
 """Sample instants of one task plan: each is an inverse kinematics solve (PLANNER_MAX_TASK_SAMPLES)."""
+TASK_SPACE_FAMILIES = tuple(name for name, family in FAMILIES.items() if family.task_space)
+"""The joint-space families a joint_spline mapping may use (``Family.task_space`` in the registry)."""
 
 
 class _Strict(BaseModel):
@@ -77,7 +81,7 @@ class Orientation(_Strict):
         if self.euler is not None:
             if self.sequence is None:
                 raise rule_error("orientation", "euler angles need their axis sequence, e.g. 'YXY' (intrinsic) or 'zyx' (extrinsic)")
-            error = orientations.euler_sequence_error(self.sequence)
+            error = euler_sequence_error(self.sequence)
             if error:
                 raise rule_error("euler_sequence", error)
         try:
@@ -92,8 +96,8 @@ class Orientation(_Strict):
         if self.matrix is not None or self.rotation_rows is not None:
             return orientations.from_matrix(self.matrix if self.matrix is not None else self.rotation_rows)
         if self.rpy is not None:
-            return orientations.from_euler(self.rpy, RPY_SEQUENCE)
-        return orientations.from_euler(self.euler, self.sequence, self.degrees)
+            return from_euler(self.rpy, RPY_SEQUENCE)
+        return from_euler(self.euler, self.sequence, self.degrees)
 
     @property
     def rotation(self) -> np.ndarray:
@@ -190,9 +194,6 @@ class Speed(_Strict):
         return self
 
 
-LAWS = ("quintic", "cubic", "linear", "spline")
-
-
 class Timing(_Strict):
     """The timing law s(t) (``planner.task.timing``): a one-joint problem of an existing family."""
 
@@ -211,7 +212,7 @@ class Timing(_Strict):
 class JointSpline(_Strict):
     """mapping joint_spline: inverse kinematics at the waypoints only, then a joint-space family through them."""
 
-    method: Literal["cubic_spline", "via_points"] = Field("cubic_spline", description="The joint-space family through the IK configurations.")
+    method: Literal[TASK_SPACE_FAMILIES] = Field(TASK_SPACE_FAMILIES[0], description="The joint-space family through the IK configurations.")
     knots: StrictInt | None = Field(
         None, ge=2, le=MAX_WAYPOINTS, description="IK at this many instants evenly spaced in time (default: the path's poses)."
     )

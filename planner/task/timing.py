@@ -11,13 +11,19 @@ Seed 002: a quintic from ds/dt = 0.5 to rest in T = 2 s is s(tau) = 3 tau^5 - 7 
 Boundary speeds are given as ``{"path": ds/dt}``, ``{"linear": m/s}`` or ``{"angular": rad/s}`` along the
 path (converted with |dp/ds| and |d(angle)/ds| at that end); when several are given they must agree, as the
 seed requires of V / |B - A| and Omega / (alpha_B - alpha_A).
+
+``TimedPath(path, law).at(times)`` is the timed task motion r(s(t)) with its derivatives in t.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..errors import InvalidProblem
+from ..families.cubic_spline import FAMILY as CUBIC_SPLINE
+from ..families.quintic import FAMILY as QUINTIC
 from ..plan import solve
 from ..trajectory import PiecewisePolynomial
 
@@ -84,7 +90,7 @@ def timing_law(timing, path) -> tuple[PiecewisePolynomial, dict]:
     if path.kind == "waypoints":
         times = path.times
         body = {
-            "method": "cubic_spline",
+            "method": CUBIC_SPLINE.name,
             "times": times.tolist(),
             "positions": path.knots.tolist(),
             "start_velocity": start_rate,
@@ -96,7 +102,7 @@ def timing_law(timing, path) -> tuple[PiecewisePolynomial, dict]:
         times = [t0, t0 + duration]
         if law == "quintic":
             body = {
-                "method": "quintic",
+                "method": QUINTIC.name,
                 "times": times,
                 "start": {"position": 0.0, "velocity": start_rate, "acceleration": timing.start_path_acceleration},
                 "goal": {"position": 1.0, "velocity": end_rate, "acceleration": timing.end_path_acceleration},
@@ -104,7 +110,7 @@ def timing_law(timing, path) -> tuple[PiecewisePolynomial, dict]:
         else:
             if law == "linear":
                 start_rate = end_rate = 1.0 / (times[1] - times[0])
-            body = {"method": "cubic_spline", "times": times, "positions": [0.0, 1.0], "start_velocity": start_rate, "end_velocity": end_rate}
+            body = {"method": CUBIC_SPLINE.name, "times": times, "positions": [0.0, 1.0], "start_velocity": start_rate, "end_velocity": end_rate}
     law_plan = solve(body, time_scaling="none")
     trajectory = law_plan.trajectory
     if law == "linear":  # exactly linear: the solve leaves rounding in the quadratic and cubic terms
@@ -120,3 +126,21 @@ def timing_law(timing, path) -> tuple[PiecewisePolynomial, dict]:
         "body": body,
     }
     return trajectory, description
+
+
+@dataclass(frozen=True)
+class TimedPath:
+    """A task path (LinePath or WaypointsPath) timed by a law s(t) (a one-joint PiecewisePolynomial)."""
+
+    path: object
+    law: PiecewisePolynomial
+
+    def at(self, times: np.ndarray):
+        """The timed task motion (TaskSamples, derivatives in t) at instants (K,) [s]."""
+        values = self.law.evaluate_orders(times, 3)  # (3, K, 1)
+        s, rate, acceleration = values[0][:, 0], values[1][:, 0], values[2][:, 0]
+        return self.path.evaluate(s).timed(rate, acceleration)
+
+    def time_scaled(self, factor: float) -> TimedPath:
+        """The same path with t' = t0 + factor (t - t0) (the r-th derivatives divided by factor^r)."""
+        return TimedPath(self.path, self.law.scale_time(factor))

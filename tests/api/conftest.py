@@ -1,21 +1,10 @@
-"""Shared fixtures: an in-process client of the real app (lifespan run, so the solvers are warm)."""
+"""Helpers of the API tests (the shared ``client`` fixture is in tests/conftest.py, for every test directory)."""
 
 from __future__ import annotations
 
 import copy
 
-import pytest
 from fastapi.testclient import TestClient
-
-from api.app import app
-
-
-@pytest.fixture(scope="session")
-def client():
-    """TestClient of ``api.app:app``; server exceptions become 500 responses, as a client would see them."""
-    with TestClient(app, raise_server_exceptions=False) as test_client:
-        wait_until_warm(test_client)
-        yield test_client
 
 
 def wait_until_warm(entered: TestClient) -> None:

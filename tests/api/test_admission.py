@@ -11,8 +11,10 @@ import time
 import httpx
 import pytest
 
-from api.workers import RequestDeadlineExceeded, SolverPool, SolverQueueFull, WorkerUnavailable, budget_margin_s
+from api.pool import SolverPool, budget_margin_s
+from planner.errors import RequestDeadlineExceeded, SolverQueueFull, WorkerUnavailable
 from tests.live_server import running_server
+from tests.pool_faults import TEST_TASKS
 from tests.seeds import SEED_000, SEED_001
 from tests.slow_app import LATE_S, LOADED_MACHINE_S, SLEEP_PAST_ANY_DEADLINE_S, SLEEP_ROUTE
 
@@ -21,7 +23,7 @@ HOLD_S = 2.0
 
 
 def test_a_full_queue_is_refused_at_once_and_frees_up():
-    pool = SolverPool(1, deadline_s=30.0, queue_size=2)
+    pool = SolverPool(1, deadline_s=30.0, queue_size=2, tasks=TEST_TASKS)
     try:
         pool.start()
         answers = []
@@ -43,7 +45,7 @@ def test_a_full_queue_is_refused_at_once_and_frees_up():
 
 def test_the_deadline_counts_from_arrival():
     """A request that arrived 3 s ago, on a pool with a 4 s deadline, waits about 1 s (not 4) for a busy worker."""
-    pool = SolverPool(1, deadline_s=4.0, queue_size=4)
+    pool = SolverPool(1, deadline_s=4.0, queue_size=4, tasks=TEST_TASKS)
     try:
         pool.start()
         holder = threading.Thread(target=lambda: pytest.raises(RequestDeadlineExceeded, pool.run, "sleep", SLEEP_PAST_ANY_DEADLINE_S))
@@ -65,7 +67,7 @@ def test_the_deadline_counts_from_arrival():
 
 def test_a_task_is_given_the_time_left_before_its_deadline():
     deadline_s, late_s, slack_s = 8.0, 3.0, 1.0  # slack: submission to sending on a loaded machine; below late_s, so both are told apart
-    pool = SolverPool(1, deadline_s=deadline_s)
+    pool = SolverPool(1, deadline_s=deadline_s, tasks=TEST_TASKS)
     try:
         pool.start()
         fresh = asyncio.run(pool.run_async("budget"))

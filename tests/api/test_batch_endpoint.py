@@ -15,7 +15,7 @@ import planner
 from api.app import create_app
 from api.deps import get_settings
 from api.responses import dumps
-from api.routes.batch import CHUNKS_PER_WORKER, MAX_CHUNK_ITEMS, chunks_of
+from api.routes.batch import CHUNKS_PER_WORKER, DASK_CONNECT_TIMEOUT_S, MAX_CHUNK_ITEMS, chunks_of
 from api.settings import SETTINGS, Settings
 from planner.messages import bounded_text
 from planner.min_time import min_time
@@ -148,7 +148,7 @@ def test_order_and_ids_are_kept(client):
 
 
 def test_duplicate_ids_are_refused_naming_both_items(client):
-    """One id rule with ``planner batch`` (planner.batching.IdCheck): two equal ids, or an integer id equal to the
+    """One id rule with ``planner batch`` (planner.batch.IdCheck): two equal ids, or an integer id equal to the
     index of an item without one, refuse the batch with 422 at the second item's id."""
     repeated = post_batch(client, items=[{"id": "a", **SEED_001}, SEED_002, {"id": "a", **SEED_003}], fields=["dof"])
     error = assert_error(repeated, 422, ["body", "items", 2, "id"], "items[2] has id 'a', which is also the id of items[0]")
@@ -339,13 +339,10 @@ def test_nothing_planned_is_503_with_retry_after():
 # ---------- a real Dask scheduler and two workers ----------
 
 
-def test_a_real_dask_scheduler_runs_the_batch():
-    dask_cluster = pytest.importorskip("tests.dask_cluster")
-    pytest.importorskip("distributed")
+def test_a_real_dask_scheduler_runs_the_batch(dask_cluster):
     bodies = [*SEEDS, *random_splines(12, seed=3), INVALID[0]]
-    with dask_cluster.running_cluster(workers=2) as cluster:
-        client = TestClient(create_app(Settings(dask_scheduler=cluster.address, warm_up=False)), raise_server_exceptions=False)
-        answer = post_batch(client, items=[{"id": f"b{n}", **body} for n, body in enumerate(bodies)], fields=SUMMARY_FIELDS).json()
+    client = TestClient(create_app(Settings(dask_scheduler=dask_cluster.address, warm_up=False)), raise_server_exceptions=False)
+    answer = post_batch(client, items=[{"id": f"b{n}", **body} for n, body in enumerate(bodies)], fields=SUMMARY_FIELDS).json()
     assert [item["id"] for item in answer["items"]] == [f"b{n}" for n in range(len(bodies))]
     for body, item in zip(bodies, answer["items"], strict=True):
         expected = reference(body)
@@ -358,7 +355,9 @@ def test_a_real_dask_scheduler_runs_the_batch():
 
 def test_an_unreachable_dask_scheduler_is_503_naming_it():
     address = f"tcp://127.0.0.1:{free_loopback_port()}"  # nothing listens there
-    client = TestClient(create_app(Settings(dask_scheduler=address, request_deadline_s=2.0, warm_up=False)), raise_server_exceptions=False)
+    # a deadline well past the connect timeout: the refused connection is reported, not a deadline racing it on a loaded machine
+    deadline_s = 4 * DASK_CONNECT_TIMEOUT_S
+    client = TestClient(create_app(Settings(dask_scheduler=address, request_deadline_s=deadline_s, warm_up=False)), raise_server_exceptions=False)
     response = post_batch(client, items=[SEED_001])
     assert response.status_code == 503, response.text[:500]
     assert f"cannot reach the Dask scheduler at {address} (PLANNER_DASK_SCHEDULER)" in response.json()["detail"][0]["msg"]

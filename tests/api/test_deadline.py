@@ -19,11 +19,13 @@ import planner
 import planner.caps
 import problems
 from api.app import create_app
+from api.pool import SolverPool, budget_margin_s
 from api.routes.plan import runs_in_worker
 from api.settings import DEADLINE_BOUND_CAPS, DEADLINE_BOUND_NOTE, QUEUE_PER_WORKER, SERVICE_LIMITS, Settings
-from api.workers import RequestDeadlineExceeded, SolverPool, WorkerUnavailable, budget_margin_s
 from planner.caps import Caps
+from planner.errors import RequestDeadlineExceeded, WorkerUnavailable
 from tests.api.conftest import wait_until_warm, without_solve_time
+from tests.pool_faults import TEST_TASKS
 from tests.seeds import SEED_003
 from tests.slow_app import LATE_S, LOADED_MACHINE_S, SLEEP_PAST_ANY_DEADLINE_S, SLEEP_ROUTE, create_slow_app, wait_until
 
@@ -172,7 +174,7 @@ def test_large_plans_and_limit_qps_run_in_the_worker_with_the_same_numbers(clien
 def test_pool_answers_busy_when_no_worker_frees_up_in_time():
     """A request that finds the only worker held (by a task sleeping 600 s under a 6 s deadline) waits its own 0.5 s
     deadline for it, then gets WorkerUnavailable; the holder is killed at its deadline; a replacement serves next."""
-    pool = SolverPool(1, deadline_s=0.5)
+    pool = SolverPool(1, deadline_s=0.5, tasks=TEST_TASKS)
     try:
         pool.start()
         assert wait_until(lambda: pool.status()["alive"] == 1)
@@ -200,7 +202,7 @@ def test_pool_answers_busy_when_no_worker_frees_up_in_time():
 
 
 def test_pool_retires_a_worker_after_max_tasks():
-    pool = SolverPool(1, deadline_s=ROOMY_DEADLINE_S, max_tasks=2)  # the third task waits for a fresh worker's warm-up
+    pool = SolverPool(1, deadline_s=ROOMY_DEADLINE_S, max_tasks=2, tasks=TEST_TASKS)  # the third task waits for a fresh worker's warm-up
     try:
         pool.start()
         (first,) = pool.pids()

@@ -70,6 +70,30 @@ def test_response_schema_is_declared(openapi):
     assert "healthz" in "".join(openapi["paths"])
 
 
+SOLVER_PATHS = ("/v1/plan", "/v1/min-time", "/v1/plot", "/v1/task-plan", "/v1/task-plan/plot", "/v1/batch")
+
+
+@pytest.mark.parametrize("path", SOLVER_PATHS)
+def test_error_descriptions_list_every_planner_error_type_of_their_status(openapi, path):
+    """A solver path's 422 and 503 descriptions name the ``type`` of each planner error answered with that status, and of
+    no other: ``input_crashed_solver`` (a body that kills the solver twice) among the 422s, the pool's errors among the 503s."""
+    from api.errors import planner_error_status
+    from planner import errors
+
+    kinds = {422: set(), 503: set()}
+    for error_class in vars(errors).values():  # every typed error, its status asked of the mapping itself
+        if isinstance(error_class, type) and issubclass(error_class, errors.PlannerError) and error_class is not errors.PlannerError:
+            kinds[planner_error_status(error_class("x"))].add(error_class.kind)
+    responses = openapi["paths"][path]["post"]["responses"]
+    for status, expected in kinds.items():
+        listed = set(re.findall(r"`([a-z_]+)`", responses[str(status)]["description"].split("Planner error types:")[1]))
+        assert listed <= expected, (path, status, listed - expected)
+    assert "input_crashed_solver" in responses["422"]["description"]
+    assert {"solver_timeout", "worker_unavailable", "solver_queue_full", "request_deadline"} <= set(
+        re.findall(r"`([a-z_]+)`", responses["503"]["description"])
+    )
+
+
 # The value each example must reproduce (seed numbers): a new example needs its check here.
 EXAMPLE_CHECKS = {
     "seed_001_cubic_spline": lambda r: (

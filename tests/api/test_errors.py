@@ -216,7 +216,7 @@ def test_the_owner_of_an_option_is_read_from_the_family_models():
     for method, model in models.items():
         for other_model in models.values():
             for field in set(other_model.model_fields) - set(model.model_fields):
-                (entry,) = clear_errors([{"loc": (method, field), "msg": "Extra inputs are not permitted", "type": "extra_forbidden"}])
+                (entry,) = clear_errors([{"loc": (method, field), "msg": "Extra inputs are not permitted", "type": "extra_forbidden"}], PlanProblem)
                 owners = [m for m, cls in models.items() if field in cls.model_fields]
                 assert entry["msg"].startswith(f"'{field}' is an option of method ") and all(f"'{o}'" in entry["msg"] for o in owners)
                 checked += 1

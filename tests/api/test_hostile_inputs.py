@@ -38,6 +38,14 @@ def assert_clean_error(response, status: int, loc_part, message: str) -> dict:
     return matching[0]
 
 
+PLAN_ONLY_RULE = "it applies to POST /v1/plan (planner.plan), not to a min-time request; leave it out"
+
+
+def rule_for(endpoint: str, loc_part: str, message: str) -> str:
+    """The rule a bad value breaks: a plan-only output field (basis) in a min-time body is refused as such, whatever its value."""
+    return PLAN_ONLY_RULE if endpoint == "/v1/min-time" and loc_part == "basis" else message
+
+
 def for_endpoint(endpoint: str, body):
     """A min-time body needs limits: add them unless the case is about them."""
     if endpoint == "/v1/min-time" and isinstance(body, dict) and "limits" not in body:
@@ -224,7 +232,7 @@ BODY_CASES = [
 @pytest.mark.parametrize("endpoint", PLAN_ENDPOINTS)
 @pytest.mark.parametrize("body, loc_part, message", BODY_CASES)
 def test_body_breaking_a_rule(client, endpoint, body, loc_part, message):
-    assert_clean_error(client.post(endpoint, json=for_endpoint(endpoint, body)), 422, loc_part, message)
+    assert_clean_error(client.post(endpoint, json=for_endpoint(endpoint, body)), 422, loc_part, rule_for(endpoint, loc_part, message))
     seed_still_answers(client)
 
 
@@ -395,7 +403,7 @@ LONE_SURROGATE_CASES = [  # JSON escapes the parser accepts; a lone surrogate ca
 def test_lone_surrogate(client, endpoint, raw, loc_part, message):
     response = post_raw(client, endpoint, raw)
     response.content.decode("utf-8")  # strict UTF-8
-    assert_clean_error(response, 422, loc_part, message)
+    assert_clean_error(response, 422, loc_part, rule_for(endpoint, loc_part, message))
     seed_still_answers(client)
 
 

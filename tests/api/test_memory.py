@@ -67,7 +67,9 @@ def send_batch(client: httpx.Client) -> None:
             assert client.post("/v1/plan", content=raw, headers={"content-type": "application/json"}).status_code == 422
 
 
+@pytest.mark.slow
 def test_memory_returns_to_baseline_after_large_and_hostile_requests():
+    # a server of its own, not the session's live_server: its processes' memory is measured from a known start
     with running_server() as live, httpx.Client(base_url=live.base_url, timeout=60) as client:
         pid = live.pid
         send_batch(client)  # warm every path once: imports, matplotlib in the worker, allocator pools

@@ -8,8 +8,15 @@ import json
 
 import numpy as np
 import pytest
+from pydantic import TypeAdapter
 
 import planner
+from api.responses import accepted_format, requested_format
+from planner.contract import exact_ends
+from planner.formats import FORMATS, PROFILE_FORMATS
+from planner.min_time import min_time
+from planner.min_time.schema import PLAN_ONLY_FIELDS, MinTimeRequest
+from planner.plan import solve
 from tests.planner.test_controller_output import RNG_SEEDS, bits, family_bodies, given_values
 
 QUANTITIES = ("position", "velocity", "acceleration")
@@ -220,3 +227,87 @@ def test_a_standstill_is_a_200_on_every_endpoint(client, method):
     assert client.post("/v1/plot", json=body).status_code == 200
     compared = client.post("/v1/min-time", json=body)
     assert compared.status_code == 200 and compared.json()["fastest"] is None
+
+
+# ---------- the registries: FORMATS (the answer's media type), PROFILE_FORMATS (the samples' layout) ----------
+
+SEED_BODY = {**family_bodies(2)["cubic_spline_clamped"], "samples": 5, "joint_names": ["base", "arm"]}
+
+
+def without_solve_time(answer: dict) -> dict:
+    return {**answer, "solver": {k: v for k, v in answer["solver"].items() if k != "solve_time_s"}}
+
+
+@pytest.mark.parametrize("name", list(FORMATS))
+def test_every_format_is_answered_in_its_media_type_by_its_encoder(client, name):
+    """?format=<name> for each registered format: its media type, and the body its encoder writes from planner.plan's answer."""
+    output = FORMATS[name]
+    response = client.post("/v1/plan", json=SEED_BODY, params={"format": name})
+    assert response.status_code == 200 and response.headers["content-type"] == output.media_type
+    local = planner.plan(SEED_BODY)
+    expected = output.encode(local, SEED_BODY["joint_names"])
+    if output.samples_only:  # the samples alone: the same text, character for character
+        assert response.text == expected
+    else:  # the whole response: the same JSON, the solve's wall time aside
+        assert without_solve_time(json.loads(response.content)) == without_solve_time(json.loads(expected))
+
+
+@pytest.mark.parametrize(
+    ("accept", "expected"),
+    [
+        (None, "json"),
+        ("text/csv", "csv"),
+        ("application/json, text/csv", "json"),
+        ("text/csv, application/json", "csv"),
+        ("text/csv;q=0.5, application/json", "json"),
+        ("*/*;q=0.1, text/csv;q=0.2", "csv"),
+        ("text/csv;q=0", "json"),
+        ("text/html, */*;q=0.8", "json"),
+    ],
+)
+def test_accept_negotiation_picks_the_registered_format(accept, expected):
+    assert accepted_format(accept) == expected
+    assert requested_format("json", accept) == "json" and requested_format("csv", accept) == "csv"  # ?format= decides
+
+
+@pytest.mark.parametrize("profile_format", list(PROFILE_FORMATS))
+def test_every_profile_format_lays_out_the_samples_by_its_encoder(profile_format):
+    """The served samples are the layout's encoder applied to the plan's sampled motion (its first and last samples exact)."""
+    body = {**SEED_BODY, "profile_format": profile_format}
+    plan = solve(body)
+    times = plan.sample_times()
+    sampled = plan.trajectory.sample(times, 4)
+    exact_ends(sampled, plan.knot_states, plan.exact_knot_states)
+    layout = PROFILE_FORMATS[profile_format]
+    assert planner.plan(body)["samples"] == layout.encode(times, sampled, plan.trajectory.start_time, ["base", "arm"], True)
+    assert layout.columns == (profile_format == "columns")
+
+
+# ---------- min-time: the output options it uses, and the plan-only ones it refuses ----------
+
+MIN_TIME_BODY = {**family_bodies(1)["cubic_spline_natural"], "limits": {"velocity": 100, "acceleration": 1000}, "methods": ["uniform_scaling"]}
+PLAN_ONLY_VALUES = {"duration_rounding": "up_to_period", "basis": "absolute", "profile_format": "ros2"}
+
+
+@pytest.mark.parametrize("field", PLAN_ONLY_FIELDS)
+def test_min_time_refuses_a_plan_only_output_field_naming_it_and_the_plan_endpoint(client, field):
+    body = {**MIN_TIME_BODY, field: PLAN_ONLY_VALUES[field]}
+    response = client.post("/v1/min-time", json=body)
+    assert response.status_code == 422
+    (detail,) = response.json()["detail"]
+    assert detail["loc"] == ["body", "cubic_spline", field] and detail["type"] == "plan_only"
+    assert detail["msg"].startswith(f"{field} shapes a plan's response: it applies to POST /v1/plan")
+    with pytest.raises(planner.InvalidProblem) as caught:  # the library says the same
+        min_time(body)
+    assert caught.value.errors[0]["msg"] == detail["msg"]
+
+
+def test_min_time_takes_the_output_fields_it_uses():
+    """samples (with include_samples) set the instants; joint_names are accepted (they name the joints of its figure)."""
+    answer = min_time({**MIN_TIME_BODY, "include_samples": True, "samples": 7, "joint_names": ["a", "b"]})
+    samples = answer["methods"]["uniform_scaling"]["samples"]
+    assert len(samples["time"]) == 7 and samples["time"][0] == MIN_TIME_BODY["times"][0]
+    schema = TypeAdapter(MinTimeRequest).json_schema()
+    for model in schema["$defs"].values():
+        if "method" in model.get("properties", {}):
+            assert {"samples", "sample_period", "joint_names"} <= set(model["properties"]) and not set(PLAN_ONLY_FIELDS) & set(model["properties"])

@@ -13,7 +13,7 @@ if not os.path.exists(CHROMIUM):
     pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium; .ci/run does it)", allow_module_level=True)
 sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed (the test extra has it)")
 
-from tests.live_server import running_server  # noqa: E402
+pytestmark = pytest.mark.browser
 
 FIGURE_SHOWN = (
     "() => { const img = document.getElementById('figure'); return !document.getElementById('figure-box').hidden && img.naturalWidth > 0; }"
@@ -21,13 +21,14 @@ FIGURE_SHOWN = (
 
 
 @pytest.fixture(scope="module")
-def page():
-    with running_server() as live, sync_api.sync_playwright() as playwright:
+def page(live_server):
+    """One tab on the session's ``live_server`` (tests/conftest.py), kept for the module."""
+    with sync_api.sync_playwright() as playwright:
         browser = playwright.chromium.launch(executable_path=CHROMIUM, args=ARGS)
         try:
             tab = browser.new_page(viewport={"width": 1400, "height": 1000})
             tab.set_default_timeout(60_000)
-            tab.goto(f"{live.base_url}/")
+            tab.goto(f"{live_server.base_url}/")
             yield tab
         finally:
             browser.close()

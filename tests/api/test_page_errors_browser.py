@@ -14,15 +14,15 @@ if not os.path.exists(CHROMIUM):
     pytest.skip(f"{CHROMIUM} is not installed (apt-get install chromium; .ci/run does it)", allow_module_level=True)
 sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed (the test extra has it)")
 
-from tests.live_server import running_server  # noqa: E402
+pytestmark = pytest.mark.browser
 
 DEFAULT_TITLE = "Pick a problem, or write a body"
 
 
 @pytest.fixture(scope="module")
-def live():
-    with running_server() as server:
-        yield server
+def live(live_server):
+    """The session's ``live_server`` (tests/conftest.py): these tests only read pages and post bodies."""
+    return live_server
 
 
 @pytest.fixture(scope="module")

@@ -47,7 +47,12 @@ def test_min_time_overlay_names_every_method(client):
     ("query", "body", "loc_part", "words"),
     [
         ("", {"method": "cubic_spline", "times": [0, 0], "positions": [0, 1]}, "cubic_spline", "strictly increasing"),
-        ("?kind=min-time", SEED_FOUR_THREE_FOUR, "four_three_four", "limits needs at least one of velocity, acceleration or jerk"),
+        (  # a min-time body takes no plan-only output field (basis): seed 000 without it
+            "?kind=min-time",
+            {k: v for k, v in SEED_FOUR_THREE_FOUR.items() if k != "basis"},
+            "four_three_four",
+            "limits needs at least one of velocity, acceleration or jerk",
+        ),
         ("?format=gif", SEED_SPLINE, "format", "'png' or 'svg'"),
         ("?kind=movie", SEED_SPLINE, "kind", "'plan' or 'min-time'"),
         ("", {"method": "cubic_spline", "times": list(range(6000)), "positions": [0] * 6000}, "times", "at most 5000 knots"),

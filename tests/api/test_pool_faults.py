@@ -1,6 +1,6 @@
 """Issue 12, defect 4: whatever a task or the pipe does, the solver pool returns to full strength.
 
-Faults inside the worker come from ``api.workers._misbehave`` (a task that exists for these tests); faults
+Faults inside the worker come from ``tests.pool_faults.misbehave`` (a test task, added to the pool's table); faults
 on the server's side of the pipe are injected by wrapping the slots' connection objects in-process. After
 each one: every slot holds a live worker, the broken one has been replaced (or kept, when the fault did
 not touch the pipe), and a real min-time request answers seed 003's uniform duration, 2.4028 s.
@@ -15,16 +15,20 @@ from __future__ import annotations
 import json
 import time
 
+import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-import api.workers as workers
+import api.pool_slot as pool_slot
 from api.app import create_app
+from api.pool import SolverPool
 from api.settings import Settings
-from api.workers import RequestDeadlineExceeded, SolverPool, WorkerUnavailable
-from planner.errors import InputCrashedSolver
+from api.tasks import task_name
+from planner.errors import InputCrashedSolver, RequestDeadlineExceeded, WorkerUnavailable
+from planner.kinds import Kind
 from planner.min_time.schema import parse_min_time
 from tests.api.conftest import wait_until_warm
+from tests.pool_faults import TEST_TASKS
 from tests.seeds import SEED_003
 from tests.slow_app import LATE_S, wait_until
 
@@ -42,13 +46,13 @@ def at_full_strength(pool: SolverPool) -> bool:
 
 
 def assert_serves_seed_003(pool: SolverPool) -> None:
-    answer = json.loads(pool.run("min_time", parse_min_time({**SEED_003, "methods": ["uniform_scaling"]}), deadline_s=ROOMY_DEADLINE_S))
+    answer = json.loads(pool.run(task_name(Kind.MIN_TIME), parse_min_time({**SEED_003, "methods": ["uniform_scaling"]}), deadline_s=ROOMY_DEADLINE_S))
     assert answer["methods"]["uniform_scaling"]["duration"] == pytest.approx(SEED_003_UNIFORM_S, abs=1e-4)
 
 
 @pytest.fixture(scope="module")
 def pool():
-    solver_pool = SolverPool(POOL_SIZE, deadline_s=DEADLINE_S)
+    solver_pool = SolverPool(POOL_SIZE, deadline_s=DEADLINE_S, tasks=TEST_TASKS)
     solver_pool.start()
     yield solver_pool
     solver_pool.close()
@@ -159,7 +163,7 @@ def test_healthz_reports_a_degraded_pool_and_its_recovery(monkeypatch):
     """A replacement that cannot start (no file descriptors) makes /healthz 503 degraded; once processes start again the
     slot's next retry heals it. Retries are every 0.2 s here (the back-off would wait up to 10 s), so the recovery is
     polled, bounded, and never races a long back-off; the final min-time on the fresh worker has a roomy deadline."""
-    monkeypatch.setattr(workers, "RESPAWN_BACKOFF_S", (0.2,))
+    monkeypatch.setattr(pool_slot, "RESPAWN_BACKOFF_S", (0.2,))
     settings = Settings(solver_workers=1, request_deadline_s=ROOMY_DEADLINE_S)
     with TestClient(create_app(settings), raise_server_exceptions=False) as client:
         wait_until_warm(client)
@@ -171,12 +175,12 @@ def test_healthz_reports_a_degraded_pool_and_its_recovery(monkeypatch):
         }
         pool = client.app.state.solver_pool
 
-        real_worker = workers._Worker
+        real_worker = pool_slot.WorkerProcess
 
-        def no_more_processes(*args, **kwargs):  # _Worker(context, niceness)
+        def no_more_processes(*args, **kwargs):  # WorkerProcess(context, tasks, niceness)
             raise OSError(24, "Too many open files")
 
-        monkeypatch.setattr(workers, "_Worker", no_more_processes)
+        monkeypatch.setattr(pool_slot, "WorkerProcess", no_more_processes)
         (victim,) = pool.pids()
         import os
         import signal
@@ -188,8 +192,22 @@ def test_healthz_reports_a_degraded_pool_and_its_recovery(monkeypatch):
         assert degraded.json()["status"] == "degraded"
         assert degraded.json()["solver_workers"]["alive"] == 0 and degraded.json()["solver_workers"]["size"] == 1
 
-        monkeypatch.setattr(workers, "_Worker", real_worker)  # processes can be started again: the slot retries
+        monkeypatch.setattr(pool_slot, "WorkerProcess", real_worker)  # processes can be started again: the slot retries
         assert wait_until(lambda: client.get("/healthz").status_code == 200)
         answer = client.post("/v1/min-time", json={**SEED_003, "methods": ["uniform_scaling"]})
         assert answer.status_code == 200, answer.text
         assert answer.json()["methods"]["uniform_scaling"]["duration"] == pytest.approx(SEED_003_UNIFORM_S, abs=1e-4)
+
+
+def test_the_plan_task_answers_a_robot_problem_with_its_task_space_and_a_plain_one_without(pool):
+    """The plan task (api.tasks.plan) writes a problem with a robot through planner.task.forward.plan_response: its
+    ``task_space`` is the RP robot's closed form p = q2 (cos q1, sin q1) at the samples; a problem without one has none."""
+    from tests.api.test_plan_robot import RP_LINE
+
+    answer = json.loads(pool.run(task_name(Kind.PLAN), RP_LINE, deadline_s=ROOMY_DEADLINE_S))
+    q = np.array(answer["samples"]["position"])
+    expected = np.column_stack([q[:, 1] * np.cos(q[:, 0]), q[:, 1] * np.sin(q[:, 0]), np.zeros(len(q))])
+    assert np.allclose(answer["task_space"]["position"], expected, atol=1e-12)
+    assert answer["task_space"]["singularity"]["time"] == pytest.approx(1.5, abs=1e-6)  # q2 = 0 halfway
+    plain = json.loads(pool.run(task_name(Kind.PLAN), {k: v for k, v in RP_LINE.items() if k != "robot"}, deadline_s=ROOMY_DEADLINE_S))
+    assert "task_space" not in plain and plain["samples"]["position"] == answer["samples"]["position"]

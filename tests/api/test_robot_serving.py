@@ -17,7 +17,7 @@ from api.errors import planner_error_status
 from api.routes.batch import isolating_crashes
 from api.routes.plan import runs_in_worker
 from api.settings import Settings
-from planner.batching import run_chunk
+from planner.batch import run_chunk
 from planner.errors import InputCrashedSolver
 from planner.robots import robot_cache_info, urdf_builds_deferred
 from tests.live_server import running_server
@@ -150,6 +150,8 @@ def test_on_the_real_server_a_5000_link_urdf_is_a_4xx_and_the_server_lives():
     body = {**QUINTIC, "start": {"position": [0]}, "goal": {"position": [1]}, "robot": {"urdf": chained_urdf(5_000), "tip": "a4999"}}
     cheap = {**QUINTIC, "samples": 3}
     refused = ("robot", "input_crashed_solver")  # a validation rule of the robot, or the worker killed twice by the input
+    # a server of its own, not the session's live_server: its bodies kill solver workers, whose replacements would be
+    # another test's to wait for
     with running_server() as live, httpx.Client(base_url=live.base_url, timeout=120) as http:
         answer = http.post("/v1/plan", json=body)
         assert answer.status_code == 422, answer.text

@@ -6,19 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from fastapi.testclient import TestClient
 
-from api.app import app
 from api.routes.task_plan import TASK_PLAN_EXAMPLES
 
 SEED_002 = TASK_PLAN_EXAMPLES["seed_002_rpr_line"]["value"]
 SEED_004 = TASK_PLAN_EXAMPLES["seed_004_pr_joint_spline"]["value"]
-
-
-@pytest.fixture(scope="module")
-def client():
-    with TestClient(app, raise_server_exceptions=False) as test_client:
-        yield test_client
 
 
 def test_seed_002_over_http(client):

@@ -10,7 +10,10 @@ from __future__ import annotations
 import copy
 import os
 import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import orjson
@@ -18,22 +21,26 @@ import pytest
 
 import planner
 import problems
-from planner.batching import SUMMARY_KEYS, ChunkOutput, IdCheck, KindUnavailable, check_request, run_chunk
-from planner.errors import InvalidProblem, PlannerError
+from planner.batch import ChunkOutput, IdCheck, check_request, run_chunk
+from planner.batch.answers import plan_response
+from planner.contract import RESPONSE_KEYS, SAMPLED_KEYS
+from planner.errors import InvalidProblem, KindUnavailable, PlannerError
+from planner.formats import orjson_default
+from planner.kinds import KINDS, Kind, Status, batchable_kinds
 from planner.min_time import min_time
 from planner.task import task_plan_response
-from tests.dask_cluster import running_cluster
 
 distributed = pytest.importorskip("distributed")
 
+REPOSITORY = Path(__file__).resolve().parents[2]
 WORKED_PLANS = {name: p["body"] for name, p in problems.all_problems().items() if p["endpoint"] == "/v1/plan"}
 SUMMARY_FIELDS = ["duration", "time_scaling", "limits_check", "peaks"]
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    with running_cluster(workers=2) as running:
-        yield running
+def cluster(dask_cluster):
+    """The session's two-worker cluster (tests/conftest.py), shared with tests/planner/test_batch_cli.py."""
+    return dask_cluster
 
 
 @pytest.fixture(scope="module")
@@ -43,8 +50,8 @@ def client(cluster):
 
 
 def json_of(value):
-    """A response as it reads back from JSON (tuples as lists, the same floats)."""
-    return orjson.loads(orjson.dumps(value))
+    """A response as it reads back from JSON (tuples and numpy arrays as lists, the same floats), as a worker writes it."""
+    return orjson.loads(orjson.dumps(value, default=orjson_default, option=orjson.OPT_SERIALIZE_NUMPY))
 
 
 def comparable(result: dict) -> dict:
@@ -163,9 +170,9 @@ def test_five_thousand_mixed_bodies_equal_the_library_item_by_item(client):
     assert counts["error"] >= 200 and counts["ok"] >= 4500, counts  # ~5% invalid, and nothing else failed
 
 
-def test_summary_fields_keep_only_those_keys(client):
-    """Fields within SUMMARY_KEYS take the path that never samples the trajectory: the same values, the same errors."""
-    fields = sorted(SUMMARY_KEYS)
+def test_fields_without_samples_keep_only_those_keys(client):
+    """Fields without ``samples`` are built alone and never sample the trajectory: the same values, the same errors."""
+    fields = [key for key in RESPONSE_KEYS if key not in SAMPLED_KEYS]
     bodies, ids = mixed_bodies(600, seed=3)
     bodies += [copy.deepcopy(body) for body in WORKED_PLANS.values()]  # robots, position bounds: every worked plan once
     bodies.append(
@@ -241,10 +248,7 @@ def test_bad_kind_fields_and_chunk_size_are_typed_errors_before_anything_runs():
 
 
 def test_response_keys_cover_every_worked_problem():
-    """fields may name every top-level key the worked problems' responses have."""
-    from planner.batching import RESPONSE_KEYS
-
-    kinds = {"/v1/plan": "plan", "/v1/min-time": "min-time", "/v1/task-plan": "task-plan"}
+    """fields may name every top-level key the worked problems' responses have (planner.kinds.KINDS' response_keys)."""
     for problem in problems.all_problems().values():
         if problem["endpoint"] == "/v1/plan":
             keys = set(planner.plan(problem["body"]))
@@ -252,8 +256,9 @@ def test_response_keys_cover_every_worked_problem():
             keys = set(min_time(problem["body"]))
         else:
             continue  # task plans: the Panda ones take seconds; seed-002's keys are checked below
-        assert keys <= RESPONSE_KEYS[kinds[problem["endpoint"]]], (problem["name"], keys - RESPONSE_KEYS[kinds[problem["endpoint"]]])
-    assert set(task_plan_response(problems.body("seed-002-rpr-task-line"))) <= RESPONSE_KEYS["task-plan"]
+        allowed = KINDS[Kind(problem["endpoint"].removeprefix("/v1/"))].response_keys
+        assert keys <= allowed, (problem["name"], keys - allowed)
+    assert set(task_plan_response(problems.body("seed-002-rpr-task-line"))) <= KINDS[Kind.TASK_PLAN].response_keys
 
 
 def test_run_chunk_in_process_lines_and_statuses():
@@ -273,7 +278,7 @@ def test_run_chunk_in_process_lines_and_statuses():
 
 
 def test_workers_run_one_blas_thread(client):
-    from planner.batching import prepare_process
+    from planner.batch import prepare_process
 
     reported = client.run(prepare_process)
     assert len(reported) == 2
@@ -314,3 +319,53 @@ def test_a_lazily_read_input_is_refused_at_its_first_repeated_id(client):
     items = planner.batch(iter([{**spline, "id": "a"}, {**spline, "id": "a"}]), client=client)
     with pytest.raises(InvalidProblem, match=r"bodies\[1\] has id 'a', which is also the id of bodies\[0\]"):
         list(items)
+
+
+def test_planner_batch_is_the_package_and_the_call():
+    """``import planner`` loads no batch module; ``planner.batch`` then is the package (its modules importable by any
+    spelling) and, called, runs ``batch`` (here: the kind check, before any cluster)."""
+    code = (
+        "import sys\nimport planner\n"
+        "print(sorted(name for name in sys.modules if name.startswith('planner.batch')))\n"
+        "import planner.batch.files as files\n"
+        "from planner.errors import KindUnavailable\n"
+        "try:\n    planner.batch([], kind='plot')\nexcept KindUnavailable as error:\n    print(error.message)\n"
+        "print(planner.batch.run_file is files.run_file, planner.batch.batch.__module__)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=REPOSITORY)
+    assert done.returncode == 0, done.stderr[-3000:]
+    loaded, message, names = done.stdout.splitlines()
+    assert loaded == "[]"
+    assert message == "kind must be one of 'plan', 'min-time', 'task-plan', got 'plot'"
+    assert names == "True planner.batch"
+
+
+def test_the_kind_and_fields_checks_read_the_registry():
+    """Every key of a batchable kind's record is a valid field of that kind and no other key is; a kind without a
+    batchable record (plot) is refused, and run_chunk answers each of its items with that error."""
+    for kind in batchable_kinds():
+        keys = sorted(KINDS[kind].response_keys)
+        assert check_request(kind, keys) == tuple(keys)
+        others = sorted(set().union(*(record.response_keys for record in KINDS.values())) - KINDS[kind].response_keys)
+        for name in others:
+            with pytest.raises(InvalidProblem, match=f"'{name}' is not a key of a {kind} response"):
+                check_request(kind, [name])
+    with pytest.raises(KindUnavailable):
+        check_request(Kind.PLOT, None)
+    output = run_chunk(Kind.PLOT, None, [(0, {"method": "cubic_spline"}), (1, b'{"id": "x"}')])
+    assert output.statuses == {Status.ERROR: 2} and output.error_types == {"kind_unavailable": 2}
+    assert [orjson.loads(line)["id"] for line in output.lines.splitlines()] == [0, 1]  # refused before a body is read
+
+
+def test_the_plan_answer_builds_the_fields_asked_with_the_numbers_of_planner_plan():
+    """The plan kind's answer (planner.contract.response for the fields asked; with a robot, task_space from
+    planner.task.forward) against planner.plan's whole response, key by key."""
+    body = {"method": "four_three_four", "times": [0, 2, 4, 6], "positions": [[0, 0, 0], [0, 0, 0], [1, 0.9, 1], [1, 0.9, 1]]}
+    for robot in (None, "rpr-planar"):
+        case = body if robot is None else {**body, "robot": robot}
+        whole = comparable(json_of(planner.plan(copy.deepcopy(case))))
+        assert ("task_space" in whole) == (robot is not None)
+        for fields in (("limits_check", "duration"), ("samples", "peaks"), ("task_space", "breaks"), None):
+            answer = comparable(json_of(plan_response(copy.deepcopy(case), fields)))
+            expected = whole if fields is None else {key: whole[key] for key in fields if key in whole}
+            assert answer == expected, (robot, fields)  # (run_chunk puts the keys in the order asked)

@@ -1,7 +1,8 @@
 """``planner batch IN.jsonl OUT.jsonl`` as a user runs it: a subprocess against a real ``dask scheduler`` and two
 ``dask worker`` processes on 127.0.0.1; Ctrl-C (SIGINT) halfway then ``--resume``, and 100,000 items streamed
 with the client's peak RSS measured. Then the default path, a local cluster: the README's command and Python example
-exactly as written (and without the example's ``__main__`` guard), an item that kills its workers, repeated ids."""
+exactly as written (and without the example's ``__main__`` guard), an item that kills its workers, repeated ids. The
+refusals (exit 2: bad options, repeated ids) run ``planner.cli.main`` in this process: they need no process of their own."""
 
 from __future__ import annotations
 
@@ -18,10 +19,13 @@ import orjson
 import pytest
 
 import planner
+from planner.cli import main
 from tests.dask_cluster import REPOSITORY, running_cluster
 from tests.held_chunks import HOLD_FILE_ENV
 
 pytest.importorskip("distributed")
+
+pytestmark = pytest.mark.cluster  # every test starts a Dask cluster or uses the session's
 
 ENVIRONMENT = {**os.environ, "PYTHONPATH": str(REPOSITORY)}
 PEAK_RSS = """
@@ -34,15 +38,15 @@ sys.exit(code)
 
 
 @pytest.fixture(scope="module")
-def cluster():
-    with running_cluster(workers=2) as running:
-        yield running
+def cluster(dask_cluster):
+    """The session's two-worker cluster (tests/conftest.py), shared with tests/planner/test_batch.py."""
+    return dask_cluster
 
 
 @pytest.fixture(scope="module")
 def held_cluster(tmp_path_factory):
     """Two workers whose chunks from the line named in ``hold_file`` on wait while that file exists (tests.held_chunks):
-    yields (cluster, hold_file)."""
+    yields (cluster, hold_file). A cluster of its own: its workers preload the hold, which the shared one must not."""
     hold_file = tmp_path_factory.mktemp("held-chunks") / "hold-from-line"
     env = {"DASK_DISTRIBUTED__WORKER__PRELOAD": "['tests.held_chunks']", HOLD_FILE_ENV: str(hold_file)}
     with running_cluster(workers=2, env=env) as running:
@@ -77,6 +81,16 @@ def run(arguments: list[str], timeout: float = 300) -> subprocess.CompletedProce
     return subprocess.run(arguments, env=ENVIRONMENT, cwd=REPOSITORY, capture_output=True, text=True, timeout=timeout)
 
 
+def run_in_process(capsys, arguments: list[str]) -> tuple[int, str]:
+    """``planner.cli.main`` on ``command(...)``'s arguments in this process: (exit code, stderr). For the refusals that need
+    no process of their own (the console script's exit code is tests/planner/test_cli.py's); argparse's exit by SystemExit."""
+    try:
+        code = main(arguments[arguments.index("batch") :])
+    except SystemExit as exit_:
+        code = exit_.code
+    return code, capsys.readouterr().err
+
+
 def sigint_as_in_a_terminal() -> None:
     """In the child before exec: SIGINT at its default, as a shell starts a command. An ignored SIGINT survives exec, and
     the pytest process may be ignoring it when it starts the CLI (SigIgn showed SIGINT and SIGQUIT ignored after the api
@@ -88,6 +102,7 @@ EXIT_AFTER_SIGINT_S = 120
 """How long ``planner batch`` may take to exit after Ctrl-C [s] (1-3 s measured; a loaded machine's interpreter teardown is slower)."""
 
 
+@pytest.mark.slow
 def test_sigint_halfway_then_resume_gives_every_id_exactly_once(held_cluster, tmp_path):
     """Ctrl-C while the second half is held on the workers (by construction: it cannot finish first, however loaded the
     machine), then ``--resume`` with the hold lifted: every id exactly once, in input order."""
@@ -167,6 +182,7 @@ def peak_rss_kib(cluster, tmp_path, count: int) -> tuple[int, float]:
     return int(finished.stdout.strip().splitlines()[-1]), elapsed
 
 
+@pytest.mark.slow
 def test_hundred_thousand_items_stream_with_bounded_client_memory(cluster, tmp_path):
     small, small_s = peak_rss_kib(cluster, tmp_path, 10_000)
     large, large_s = peak_rss_kib(cluster, tmp_path, 100_000)
@@ -176,18 +192,18 @@ def test_hundred_thousand_items_stream_with_bounded_client_memory(cluster, tmp_p
     assert large <= 1.1 * small + 12 * 1024, (small, large)
 
 
-def test_bad_options_exit_2_naming_the_rule(cluster, tmp_path):
+def test_bad_options_exit_2_naming_the_rule(cluster, tmp_path, capsys):
     source, target = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
     write_input(source, 3)
-    bad_fields = run(command(str(source), str(target), "--scheduler", cluster.address, "--fields", "duration,sampels"))
-    assert bad_fields.returncode == 2 and "fields: 'sampels' is not a key of a plan response" in bad_fields.stderr, bad_fields.stderr
-    bad_kind = run(command(str(source), str(target), "--kind", "plot"))
-    assert bad_kind.returncode == 2 and "invalid choice: 'plot'" in bad_kind.stderr, bad_kind.stderr
+    code, stderr = run_in_process(capsys, command(str(source), str(target), "--scheduler", cluster.address, "--fields", "duration,sampels"))
+    assert code == 2 and "fields: 'sampels' is not a key of a plan response" in stderr, stderr
+    code, stderr = run_in_process(capsys, command(str(source), str(target), "--kind", "plot"))
+    assert code == 2 and "invalid choice: 'plot'" in stderr, stderr
     target.write_bytes(b'{"id": 1, "status": "ok", "result": {}}\n')
-    exists = run(command(str(source), str(target), "--scheduler", cluster.address))
-    assert exists.returncode == 2 and "--resume" in exists.stderr, exists.stderr
-    unreachable = run(command(str(source), str(tmp_path / "other.jsonl"), "--scheduler", "tcp://127.0.0.1:9"))
-    assert unreachable.returncode == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in unreachable.stderr, unreachable.stderr
+    code, stderr = run_in_process(capsys, command(str(source), str(target), "--scheduler", cluster.address))
+    assert code == 2 and "--resume" in stderr, stderr
+    code, stderr = run_in_process(capsys, command(str(source), str(tmp_path / "other.jsonl"), "--scheduler", "tcp://127.0.0.1:9"))
+    assert code == 2 and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in stderr, stderr
 
 
 # ---------- the default path (a local cluster), as the README shows it ----------
@@ -201,16 +217,16 @@ import signal
 
 
 def dask_setup(worker):
-    import planner.batching as batching
+    from planner.batch import answers
 
-    plan_response = batching.plan_response
+    plan_response = answers.plan_response
 
     def plan_or_die(body, fields=None):
         if "kills-its-worker" in str(body.get("robot", "")):
             os.kill(os.getpid(), signal.SIGKILL)
         return plan_response(body, fields)
 
-    batching.plan_response = plan_or_die  # looked up by name when the worker resolves kind "plan"
+    answers.plan_response = plan_or_die  # looked up by name when the worker resolves kind "plan" (planner.kinds.KINDS)
 '''
 """Written beside the test's input and named in DASK_DISTRIBUTED__WORKER__PRELOAD: the crash switch exists only in
 the test's worker processes, never in the package."""
@@ -256,6 +272,7 @@ def quintic_factor(body: dict) -> float:
     return max(15 / 8 * dq / limits["velocity"], math.sqrt(10 / math.sqrt(3) * dq / limits["acceleration"]), 1.0)
 
 
+@pytest.mark.slow
 def test_the_readme_batch_command_runs_as_written_on_a_local_cluster(tmp_path):
     """``planner batch in.jsonl out.jsonl --fields ...`` exactly as the README writes it: a local cluster, one worker
     per core (the default path that raised ImportError on CPU_COUNT)."""
@@ -295,6 +312,7 @@ def example_script(guarded: bool) -> str:
     return "from tests.test_readme import check_shown as __check_shown\n" + checked + "print('checked', __check_shown.__name__)\n"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("guarded", [True, False], ids=["as_written", "without_the_guard"])
 def test_the_readme_python_example_runs_as_a_script_on_the_default_cluster(tmp_path, guarded):
     """``planner.batch(bodies)`` without ``workers=`` (one worker per core) in a script run as ``python script.py``: the
@@ -314,6 +332,7 @@ def write_lines(path, bodies) -> None:
             handle.write(orjson.dumps(body) + b"\n")
 
 
+@pytest.mark.slow
 def test_an_item_that_kills_its_worker_is_isolated_and_every_other_item_planned(tmp_path):
     """``--workers 2 --chunk-size 8``: one URDF body kills every worker that runs it. Its chunk is split until it runs
     alone; it gets an input_crashed_solver error line, the 15 others their results, OUT all 16 lines, exit 0 (it used
@@ -343,8 +362,8 @@ def test_an_item_that_kills_its_worker_is_isolated_and_every_other_item_planned(
             assert item["status"] == "ok" and item["result"] == {"duration": planner.plan(tiny_body(index))["duration"]}, item
 
 
-def test_duplicate_ids_refuse_the_batch_naming_both_lines_before_anything_runs(tmp_path):
-    """The one id rule (planner.batching.IdCheck, as POST /v1/batch): exit 2 naming the lines, nothing planned, OUT
+def test_duplicate_ids_refuse_the_batch_naming_both_lines_before_anything_runs(tmp_path, capsys):
+    """The one id rule (planner.batch.IdCheck, as POST /v1/batch): exit 2 naming the lines, nothing planned, OUT
     untouched, also with --resume after a truncated OUT (which used to skip the second "a": 6 lines for 7)."""
     source, target = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
     cases = {
@@ -355,11 +374,11 @@ def test_duplicate_ids_refuse_the_batch_naming_both_lines_before_anything_runs(t
     }
     for name, (ids, message) in cases.items():
         write_lines(source, [{**tiny_body(index), **extra} for index, extra in enumerate(ids)])
-        refused = run(command(str(source), str(target), "--workers", "1", "--no-progress"))
-        assert refused.returncode == 2 and f"{source}: {message}" in refused.stderr, (name, refused.stderr)
-        assert "256" in message or "must be unique" in refused.stderr, (name, refused.stderr)
+        code, stderr = run_in_process(capsys, command(str(source), str(target), "--workers", "1", "--no-progress"))
+        assert code == 2 and f"{source}: {message}" in stderr, (name, stderr)
+        assert "256" in message or "must be unique" in stderr, (name, stderr)
         assert not target.exists() or target.stat().st_size == 0, name
     write_lines(source, [{**tiny_body(index), "id": identifier} for index, identifier in enumerate("abcadef")])
     target.write_bytes(b'{"id": "a", "status": "ok", "result": {}}\n{"id": "b", "status": "ok", "result": {}}\n{"id": "c", "st')
-    resumed = run(command(str(source), str(target), "--workers", "1", "--no-progress", "--resume"))
-    assert resumed.returncode == 2 and "line 4 has id 'a', which is also the id of" in resumed.stderr, resumed.stderr
+    code, stderr = run_in_process(capsys, command(str(source), str(target), "--workers", "1", "--no-progress", "--resume"))
+    assert code == 2 and "line 4 has id 'a', which is also the id of" in stderr, stderr

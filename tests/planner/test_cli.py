@@ -216,3 +216,19 @@ def test_problems_table_columns_line_up_and_sources_end_at_a_word(capsys):
         source = summary["source"]
         assert shown == source or (shown.endswith("...") and source.startswith(shown[:-3]) and source[len(shown) - 3] in " ,;:("), shown
     assert any(p["endpoint"] == "/v1/task-plan" for p in rows.values())
+
+
+def test_batch_kind_choices_are_the_batchable_kinds_of_the_registry(capsys):
+    """``planner batch --kind`` offers exactly planner.kinds' batchable kinds, and refuses the others (exit 2)."""
+    from planner.cli import build_parser
+    from planner.kinds import KINDS, Kind, batchable_kinds
+
+    parser = build_parser()
+    (batch,) = [action for action in parser._subparsers._group_actions[0].choices["batch"]._actions if action.dest == "kind"]
+    assert batch.choices == [kind.value for kind in KINDS if KINDS[kind].batchable] == ["plan", "min-time", "task-plan"]
+    assert batch.default == Kind.PLAN
+    for kind in batchable_kinds():
+        assert parser.parse_args(["batch", "in.jsonl", "out.jsonl", "--kind", kind.value]).kind == kind
+    with pytest.raises(SystemExit) as refused:
+        parser.parse_args(["batch", "in.jsonl", "out.jsonl", "--kind", Kind.PLOT.value])
+    assert refused.value.code == 2 and "invalid choice: 'plot'" in capsys.readouterr().err

@@ -18,7 +18,7 @@ import pytest
 
 import planner
 import problems
-from planner import contract
+from planner import contract, formats
 from planner.plan import EXACT_TOLERANCE, exact_states, parse_problem
 
 RNG_SEEDS = range(6)
@@ -190,7 +190,7 @@ def test_scaled_ends_are_the_given_values_over_the_factor(seed):
 def test_a_value_the_motion_does_not_have_is_never_written():
     """exact_states writes a given value only where the evaluated one agrees with it."""
     problem = parse_problem({"method": "quintic", "times": [0, 1], "start": {"position": 0, "velocity": 1}, "goal": {"position": 1}})
-    trajectory, _ = planner.FAMILIES["quintic"].solve(problem)
+    trajectory = planner.FAMILIES["quintic"].solve(problem).trajectory
     states = trajectory.knot_states(3)
     states[1, 0, 0] += 1e-3  # as if the family's motion started at another velocity than the field says
     written, exact = exact_states(problem, trajectory, states)
@@ -506,7 +506,7 @@ def parse_csv(text: str) -> tuple[list[str], np.ndarray]:
 def test_csv_holds_the_json_samples_bit_for_bit(seed):
     body = {**family_bodies(seed)["four_three_four"], "samples": 57}
     samples = planner.plan(body)["samples"]
-    header, table = parse_csv(contract.csv_text(samples, ["base", "arm, upper"]))
+    header, table = parse_csv(formats.csv_text(samples, ["base", "arm, upper"]))
     assert header == ["time [s]"] + [f"{j} {q}" for j in ("base", "arm, upper") for q in ("position", "velocity", "acceleration")]
     assert bits(table[:, 0]) == bits(samples["time"])
     for k, quantity in enumerate(("position", "velocity", "acceleration")):
@@ -520,7 +520,7 @@ def test_csv_header_cells_a_spreadsheet_would_run_start_with_an_apostrophe():
     """OWASP's CSV-injection rule: a cell starting with = + - @ (or their full-width forms) is escaped with a leading '; a name
     already starting with ' gets one more, so the escaped cells stay distinct from the names."""
     samples = {"time": [0.0], "position": [[0.0] * 7], "velocity": [[0.0] * 7], "acceleration": [[0.0] * 7]}
-    header, _ = parse_csv(contract.csv_text(samples, [*FORMULA_NAMES, "plain"]))
+    header, _ = parse_csv(formats.csv_text(samples, [*FORMULA_NAMES, "plain"]))
     cells = header[1::3]
     assert cells == [f"'{name} position" for name in FORMULA_NAMES] + ["plain position"]
     assert len(set(header)) == len(header)
@@ -579,3 +579,19 @@ def test_point_to_point_profiles_end_exactly_too(method, seed):
     assert bits(samples["velocity"][0][1:]) == bits([0.0] * 2)
     assert steps_within(np.array(samples["time"]), 0.001, 1e-12)
     assert response["limits_check"]["satisfied"]
+
+
+def test_exact_ends_write_the_given_values_into_the_first_and_last_samples_only():
+    """exact_ends (a compiled pass) is the masked copy of the knot states into the first and last samples, the
+    jerk row and the inner samples untouched; with one sample (a standstill) the last knot's values win."""
+    from planner.contract import exact_ends
+
+    rng = np.random.default_rng(4)
+    for samples, knots, dof in ((5, 3, 2), (1, 2, 3), (2, 6, 1)):
+        sampled, states = rng.normal(size=(4, samples, dof)), rng.normal(size=(3, knots, dof))
+        exact = rng.random((3, knots, dof)) < 0.5
+        expected = sampled.copy()
+        for sample, knot in ((0, 0), (-1, -1)):
+            expected[:3, sample][exact[:, knot]] = states[:, knot][exact[:, knot]]
+        exact_ends(sampled, states, exact)
+        assert np.array_equal(sampled, expected)

@@ -25,7 +25,6 @@ def union_members(union) -> dict:
 @pytest.mark.parametrize(
     "source, union",
     [
-        (None, PlanProblem),
         (PlanProblem, PlanProblem),
         (PLAN_ADAPTER, PlanProblem),
         (MinTimeRequest, MinTimeRequest),
@@ -51,7 +50,7 @@ def test_bounded_text_writes_lone_surrogates_as_their_escape():
 
 
 def test_a_message_quoting_a_huge_input_stays_bounded():
-    (entry,) = clear_errors([{"loc": (), "msg": "...", "type": "union_tag_invalid", "input": {"method": "m" * 10**6}}])
+    (entry,) = clear_errors([{"loc": (), "msg": "...", "type": "union_tag_invalid", "input": {"method": "m" * 10**6}}], PlanProblem)
     assert len(entry["msg"]) < MAX_MESSAGE_CHARS
     assert entry["msg"].endswith(f"(1000000 characters, truncated)' is not a method: give one of {METHODS}")
 

@@ -81,3 +81,22 @@ def test_min_time_figure_marks_failed_methods():
 def test_bad_format_is_an_invalid_problem():
     with pytest.raises(InvalidProblem, match="format must be one of png, svg"):
         plan_figure(problems.get("seed-000-four-three-four")["body"], "jpeg")
+
+
+def test_min_time_figure_draws_each_method_in_its_registry_colour_and_style():
+    from matplotlib.colors import to_hex
+
+    from planner.min_time import METHODS, parse_min_time, solve_min_time
+    from planner.plot import draw_min_time
+
+    colours = [method.colour for method in METHODS.values()]
+    assert len(set(colours)) == len(colours)  # every method is told apart
+    request = parse_min_time({**problems.get("min-time-seed-001")["body"], "include_samples": True, "samples": 50})
+    result = solve_min_time(request)
+    figure = draw_min_time(request, result)
+    drawn = {line.get_label().split()[0]: line for line in figure.axes[0].get_lines() if not line.get_label().startswith("_")}
+    ok = [name for name, entry in result["methods"].items() if entry["status"] == "ok"]
+    assert sorted(drawn) == sorted(ok) and "toppra" in ok
+    for name in ok:
+        assert to_hex(drawn[name].get_color()) == to_hex(METHODS[name].colour)
+        assert drawn[name].get_linestyle() == METHODS[name].line_style

@@ -339,15 +339,7 @@ def test_a_parsed_problem_with_a_robot_pickles_and_dh_robots_work():
 # --- bad input over HTTP ---------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def client():
-    """An in-process client of the real app (as tests/api/conftest.py's)."""
-    from fastapi.testclient import TestClient
-
-    from api.app import app
-
-    with TestClient(app, raise_server_exceptions=False) as test_client:
-        yield test_client
+# ``client``: the session's in-process client of the real app (tests/conftest.py)
 
 
 TWO_JOINTS = {"method": "cubic_spline", "times": [0, 1, 2], "positions": [[0, 0], [1, 1], [0, 2]]}

@@ -179,3 +179,46 @@ def test_large_trajectories_take_per_order_passes_with_the_same_answers():
         chunk_value, _ = chunk.peaks((1, 2, 3))
         best = np.maximum(best, np.abs(chunk_value))
     np.testing.assert_allclose(np.abs(value), best, rtol=1e-12)
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal arrays, NaN where the other has NaN, and the same sign on every zero."""
+    return np.array_equal(a, b, equal_nan=True) and np.array_equal(np.signbit(a), np.signbit(b))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_peaks_and_samples_are_the_numpy_paths_bit_for_bit(seed):
+    """A cubic's peaks (every next derivative linear), every trajectory's samples and knot states are compiled passes
+    (planner.trajectory_kernels): they give the numpy paths' numbers to the bit, ties (flat segments, repeated values) and
+    zeros of either sign included."""
+    from planner.trajectory import _largest_candidates
+
+    rng = np.random.default_rng(seed)
+    compiled = 0
+    for trial in range(150):
+        m, dof, n = int(rng.integers(1, 9)), int(rng.integers(1, 5)), int(rng.integers(1, 8))
+        coefficients = rng.normal(size=(m, dof, n)) * 10.0 ** float(rng.integers(-3, 4))
+        if trial % 4 == 0:  # a lower degree than the padding, or a flat joint, or a motionless one: ties everywhere
+            coefficients[:, :, int(rng.integers(1, n + 1)) :] = 0.0
+        if trial % 5 == 0:
+            coefficients[:, 0] = -0.0
+        if trial % 9 == 0:
+            coefficients[:] = np.round(coefficients)
+        breaks = np.cumsum(rng.uniform(0.1, 2.0, m + 1)) - float(trial % 3)
+        trajectory = PiecewisePolynomial(breaks, coefficients)
+        for orders in ((1, 2, 3), (1,), (2, 3), (3,), (0,)):
+            compiled += trajectory.coefficients.shape[2] - 3 <= min(orders) and max(orders) < trajectory.coefficients.shape[2]
+            value, at = trajectory.peaks(orders)
+            reference = _largest_candidates(*trajectory._candidates(orders), trajectory.breaks, trajectory.intervals)
+            assert _same_bits(value, reference[0]) and _same_bits(at, reference[1]), (trial, orders)
+        times = np.concatenate([breaks[:1], np.sort(rng.uniform(breaks[0], breaks[-1], 40)), breaks[1:]])  # the breaks too
+        for orders in (1, 4, n + 2):
+            assert _same_bits(trajectory.sample(times, orders), trajectory._evaluate(*trajectory._locate(times), orders))
+            stack, used = trajectory._powers_first(), min(orders, n)  # the knot states: first powers, then the last segment's sum
+            states = np.zeros((orders, m + 1, dof))
+            states[:used, :-1] = stack[0, :used]
+            stack[:, :used, -1].sum(axis=0, out=states[:used, -1])
+            assert _same_bits(trajectory.knot_states(orders), states)
+    assert compiled > 100  # the compiled peaks did run
+    standstill = PiecewisePolynomial([1.0, 1.0], np.array([[[2.0, 0.0, 0.0, 0.0]]]))  # zero length: spans of 1
+    assert _same_bits(standstill.sample(np.array([1.0]), 4), standstill._evaluate(*standstill._locate(np.array([1.0])), 4))

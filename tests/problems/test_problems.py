@@ -7,23 +7,14 @@ import json
 from importlib import resources
 
 import pytest
-from fastapi.testclient import TestClient
 
 import planner
 import problems
-from api.app import create_app
 from planner.min_time import min_time
 
 LIBRARY = problems.all_problems()
 NAMES = sorted(LIBRARY)
 CALLS = {"/v1/plan": planner.plan, "/v1/min-time": min_time, "/v1/task-plan": lambda body: planner.task_plan(body).response()}
-
-
-@pytest.fixture(scope="module")
-def client():
-    # an app of its own: ending this client's lifespan must not put a shared app back to "starting"
-    with TestClient(create_app(), raise_server_exceptions=False) as test_client:
-        yield test_client
 
 
 def failures(problem: dict, response: dict) -> list[str]:

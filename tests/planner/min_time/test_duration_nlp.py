@@ -1,4 +1,4 @@
-"""optimized_durations as an NLP (planner.min_time.duration_nlp): verified answers, the start, the cache, the cap.
+"""optimized_durations as an NLP (planner.min_time.nlp): verified answers, the start, the cache, the cap.
 
 References: the exact peaks of the family re-planned on the returned breaks (planner.plan), dense sampling of
 that plan, the uniform-scaling and per-segment-scaling durations of the same run, and the Nelder-Mead polish
@@ -12,13 +12,15 @@ import numpy as np
 import pytest
 
 import planner
-from planner.min_time import duration_nlp, min_time, parse_min_time
+from planner.min_time import min_time, nlp, parse_min_time
 from planner.min_time.method import MethodContext
+from planner.min_time.nlp import exchange
 from planner.min_time.normalization import Normalization
-from planner.min_time.optimized_durations import METHOD, Budget, _polish, replan
+from planner.min_time.optimized_durations import METHOD, Budget, _polish
+from planner.min_time.replanning import replan
 from planner.min_time.uniform import segment_factors
 from planner.plan import solve
-from tests.seeds import SEED_000_LIMITED, SEED_001, SEED_004_LIMITED
+from tests.seeds import SEED_000_LIMITED, SEED_001, SEED_003, SEED_004_LIMITED
 
 ORDERS = {"velocity": 1, "acceleration": 2, "jerk": 3}
 
@@ -119,20 +121,20 @@ def test_the_nlp_is_at_least_as_good_as_nelder_mead_on_the_durations():
 
 
 def test_the_cached_structure_is_reused_and_no_graph_is_built_per_request():
-    duration_nlp.clear_nlp_cache()
-    before = duration_nlp.BUILDS[0]
+    nlp.clear_nlp_cache()
+    before = nlp.BUILDS[0]
     first = run(random_spline(31, 2, 5))["optimized_durations"]
-    assert duration_nlp.BUILDS[0] == before + 1
+    assert nlp.BUILDS[0] == before + 1
     # other positions, times and limits, the same structure: the same graph
     second = run(random_spline(32, 2, 5))["optimized_durations"]
-    assert duration_nlp.BUILDS[0] == before + 1
+    assert nlp.BUILDS[0] == before + 1
     assert first["solver"] == second["solver"] == "ipopt" and first["duration"] != second["duration"]
     # another knot count is another structure
     run(random_spline(33, 2, 6))
-    assert duration_nlp.BUILDS[0] == before + 2
+    assert nlp.BUILDS[0] == before + 2
     # another set of limited quantities too
     run(jerk_limited(random_spline(33, 2, 6)))
-    assert duration_nlp.BUILDS[0] == before + 3
+    assert nlp.BUILDS[0] == before + 3
 
 
 @pytest.mark.parametrize("cached", [False, True], ids=["cold", "cached"])
@@ -141,7 +143,7 @@ def test_a_wall_time_cap_of_50_ms_still_returns_a_feasible_answer_or_says_why(ca
     if cached:
         run(body)
     else:
-        duration_nlp.clear_nlp_cache()
+        nlp.clear_nlp_cache()
     m = min_time({**body, "methods": ["uniform_scaling", "optimized_durations"], "optimized_durations": {"max_wall_time_s": 0.05}})["methods"]
     entry = m["optimized_durations"]
     if entry["status"] == "ok":
@@ -169,12 +171,24 @@ def test_a_smoothness_weight_trades_time_for_the_familys_cost():
 
 
 def test_where_the_nlp_does_not_apply_it_says_so(monkeypatch):
-    monkeypatch.setattr(duration_nlp, "NLP_MAX_SEGMENTS", 2)
+    monkeypatch.setattr(exchange, "NLP_MAX_SEGMENTS", 2)
     m = run(SEED_001)
     entry = m["optimized_durations"]
     assert entry["status"] == "ok" and entry["solver"] == "nelder_mead" and entry["max_limit_ratio"] <= 1 + 1e-9
     assert entry["duration"] < m["uniform_scaling"]["duration"]
     assert any("3 segments is above the NLP's 2" in note for note in entry["notes"])
+
+
+def test_free_knot_states_names_the_families_that_have_it():
+    """A family without free knot states (quintic, four_three_four) keeps its own continuity and the note names the
+    registry's families that have them; with them (via_points) the knot states are free."""
+    for body in (SEED_003, SEED_000_LIMITED):
+        entry = run({**body, "optimized_durations": {"free_knot_states": True}})["optimized_durations"]
+        assert entry["status"] == "ok" and "knot_velocities" not in entry
+        method = body["method"]
+        assert f"free_knot_states applies to cubic_spline and via_points, not {method}: the family's own continuity" in entry["notes"]
+    free = run({**SEED_004_LIMITED, "optimized_durations": {"free_knot_states": True}})["optimized_durations"]
+    assert not any("free_knot_states applies to" in note for note in free.get("notes", []))
 
 
 def test_the_method_reports_its_continuity():
@@ -314,7 +328,7 @@ def test_toppra_knot_timing_passes_the_knots_at_its_arrival_times():
 
     context = _context(random_spline(22, 2, 5))
     path = context.normalization.path(context.trajectory)
-    retiming = toppra_method.retime(context.request, context.trajectory, context.normalization, gridpoints=200)
+    retiming = toppra_method.retime(context.trajectory, context.normalization, 200)
     times, states = toppra_method.knot_timing(retiming, path, 2)
     assert times[0] == 0.0 and times[-1] == retiming.motion.duration and np.all(np.diff(times) > 0)
     # the retimed motion q(s(t)) is at each knot at its arrival time, with the velocity q_s(s_k) ds/dt there
@@ -335,11 +349,11 @@ def test_the_free_answer_is_at_or_below_the_toppra_start_answer(seed, knots):
 
     body = random_spline(seed, 2, knots)
     context = _context(body)
-    conditions = duration_nlp.record_conditions(context.request)
+    conditions = nlp.record_conditions(context.request)
     starts = dict(peer_starts(context, conditions, ("toppra", "ruckig")))
     start = starts["TOPP-RA's timing"]
     assert start.segment_count == knots - 1 and start.breaks[-1] < context.baseline.breaks[-1]
-    outcome = duration_nlp.optimize(
+    outcome = nlp.optimize(
         context.request,
         context.normalization,
         start,
@@ -365,7 +379,7 @@ def test_jerk_limited_free_knot_states_also_start_from_ruckigs_timing():
 
     body = jerk_limited(random_spline(24, 2, 5, "via_points", degree=5))
     context = _context(body)
-    conditions = duration_nlp.record_conditions(context.request)
+    conditions = nlp.record_conditions(context.request)
     ((label, start),) = peer_starts(context, conditions)
     assert label == "Ruckig per segment's timing"
     ruckig = min_time({**body, "methods": ["uniform_scaling", "ruckig"]})["methods"]["ruckig"]
@@ -373,7 +387,7 @@ def test_jerk_limited_free_knot_states_also_start_from_ruckigs_timing():
     assert start.duration == pytest.approx(ruckig["duration"], rel=1e-9)
     np.testing.assert_allclose(ruckig_durations(context), ruckig["segment_durations"], rtol=1e-9)
     np.testing.assert_allclose(start(start.breaks), np.asarray(body["positions"]), atol=1e-9)  # through the knots
-    outcome = duration_nlp.optimize(
+    outcome = nlp.optimize(
         context.request,
         context.normalization,
         start,

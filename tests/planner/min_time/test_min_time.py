@@ -75,7 +75,7 @@ def test_seed_001_optimized_durations(seed_001):
     assert entry["duration"] < seed_001["methods"]["uniform_scaling"]["duration"]
     assert abs(entry["duration"] / toppra - 1) < 0.10
     assert entry["breaks"][0] == pytest.approx(1.0) and len(entry["breaks"]) == 4
-    # the NLP (planner.min_time.duration_nlp) from the per-segment scaling start: never above it, the family's C2 kept
+    # the NLP (planner.min_time.nlp) from the per-segment scaling start: never above it, the family's C2 kept
     assert entry["solver"] == "ipopt" and entry["solver_status"] == "Solve_Succeeded" and entry["continuity"] == "C2"
     assert entry["duration"] <= entry["start_duration"] < seed_001["methods"]["uniform_scaling"]["duration"]
     assert {(b["quantity"], b["segment"]) for b in entry["binding_limits"]} and all(b["ratio"] <= 1 + 1e-9 for b in entry["binding_limits"])

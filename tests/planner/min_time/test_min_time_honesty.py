@@ -96,7 +96,7 @@ def _retiming(body: dict, gridpoints: int = 1000):
     request = parse_min_time({**body, "toppra": {"gridpoints": gridpoints}})
     trajectory = solve(request, time_scaling="none").trajectory
     normalization = Normalization.of(trajectory, request.limit_arrays)
-    return normalization, toppra_method.retime(request, trajectory, normalization)
+    return normalization, toppra_method.retime(trajectory, normalization, request.toppra.gridpoints)
 
 
 @pytest.mark.parametrize("body", [SEED_000_LIMITED, SEED_001, SEED_003, SEED_004_LIMITED], ids=["seed000", "seed001", "seed003", "seed004"])

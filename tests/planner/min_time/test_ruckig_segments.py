@@ -112,3 +112,19 @@ def test_an_unreachable_target_state_is_said():
     why = ruckig_method._jerk_unreachable((np.zeros(2), np.array([0.5, 0.9]), np.array([0.0, -2.0])), velocity, jerk)
     assert why is not None and why.startswith("joint 1 arrives with velocity 0.9") and "1.1" in why
     assert ruckig_method._jerk_unreachable((np.zeros(2), np.array([0.5, 0.9]), np.array([0.0, 1.0])), velocity, jerk) is None
+
+
+def test_the_default_mode_reads_the_family_one_move_flag(monkeypatch):
+    """state_to_state exactly where the family registry says the problem is one move between two states."""
+    import dataclasses
+
+    from planner.families import FAMILIES
+    from planner.min_time import parse_min_time
+
+    limits = {"velocity": 2.0, "acceleration": 4.0, "jerk": 40.0}
+    two = parse_min_time({"method": "trapezoidal", "positions": [[0.0], [1.0]], "limits": limits})
+    three = parse_min_time({"method": "trapezoidal", "positions": [[0.0], [1.0], [0.5]], "limits": limits})
+    spline = parse_min_time({"method": "cubic_spline", "times": [0, 1], "positions": [0, 1], "limits": limits})
+    assert [ruckig_method.mode(r) for r in (two, three, spline)] == ["state_to_state", "per_segment", "per_segment"]
+    monkeypatch.setitem(FAMILIES, "cubic_spline", dataclasses.replace(FAMILIES["cubic_spline"], one_move=lambda problem: len(problem.times) == 2))
+    assert ruckig_method.mode(spline) == "state_to_state"

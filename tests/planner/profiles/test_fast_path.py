@@ -1,4 +1,4 @@
-"""The straight-line rest-to-rest path (planner.profiles.fast, used by synchronization._fast_rest_to_rest) against the
+"""The straight-line rest-to-rest path (planner.profiles.kernels, used by synchronization._fast_rest_to_rest) against the
 general path (every joint's profile built, stretched and assembled one by one) on random time-synchronized minimum-time
 moves: the same breaks, coefficients, degrees, exact peaks, knot states and binding phases, to 1e-12."""
 
@@ -30,6 +30,12 @@ def general(body, monkeypatch):
         return planner.solve(body)
 
 
+def known_peaks(body):
+    """The exact peaks the family's solve knows from its builder (planner.families.family.Solution.peaks), or None."""
+    family = planner.FAMILIES[body["method"]]
+    return family.solve(family.request_model.model_validate(body)).peaks
+
+
 def close(a, b, scale):
     return np.max(np.abs(np.asarray(a, dtype=float) - np.asarray(b, dtype=float)), initial=0.0) <= 1e-12 * scale
 
@@ -40,9 +46,11 @@ def test_fast_path_equals_the_general_path(method, monkeypatch):
     for _ in range(40):
         body = random_body(rng, method, int(rng.integers(1, 8)))
         fast_plan = planner.solve(body)
-        assert getattr(fast_plan.trajectory, "known_peaks", None) is not None  # the fast path answered
+        assert known_peaks(body) is not None  # the fast path answered
         reference = general(body, monkeypatch)
-        assert getattr(reference.trajectory, "known_peaks", None) is None  # ... and this one did not
+        with monkeypatch.context() as patch:
+            patch.setattr(synchronization, "FAST", {})
+            assert known_peaks(body) is None  # ... and this one did not
         duration = reference.duration
         assert fast_plan.duration == pytest.approx(duration, rel=1e-12)
         assert fast_plan.trajectory.breaks.shape == reference.trajectory.breaks.shape
@@ -55,7 +63,7 @@ def test_fast_path_equals_the_general_path(method, monkeypatch):
         assert (fast_plan.exact_knot_states == reference.exact_knot_states).all()
         general_peaks = analysis.peaks(reference.trajectory)
         for quantity, order in ORDERS.items():
-            values, instants = fast_plan.peak_table[quantity]
+            values, instants = fast_plan.peak_lists[quantity]
             expected, _ = general_peaks[quantity]
             size = float(np.max(np.abs(expected))) or 1.0
             assert close(np.abs(values), np.abs(expected), size), quantity

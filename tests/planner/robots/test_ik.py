@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from planner.errors import InvalidProblem, Unreachable
-from planner.robots import catalogue_robot, inverse_kinematics, inverse_kinematics_along
+from planner.robots import catalogue_robot, inverse_kinematics, inverse_kinematics_along, task_error
 from planner.robots.closed_form import CLOSED_FORMS
 
 TASK = {
@@ -54,7 +54,7 @@ def test_round_trip_recovers_q_on_the_same_branch(name):
         for closed_form in (False, True):
             result = inverse_kinematics(robot, target, task, start, closed_form=closed_form)
             assert result.converged and result.residual <= 1e-10
-            position_error, orientation_error = robot.task_error(result.q, target, task)
+            position_error, orientation_error = task_error(robot, result.q, target, task)
             assert position_error <= 1e-9 and orientation_error <= 1e-9
             achieved = robot.forward(result.q)  # and by forward kinematics directly, not the solver's error measure
             if task == "pose":
@@ -204,10 +204,10 @@ def test_ik_input_errors_are_typed():
 
 
 def test_the_sample_and_urdf_caps_are_enforced(monkeypatch):
-    from planner.robots import ik, robot_from_spec, schema
+    from planner.robots import robot_from_spec, schema, targets
 
     robot = catalogue_robot("3r-planar")
-    monkeypatch.setattr(ik, "MAX_IK_SAMPLES", 3)
+    monkeypatch.setattr(targets, "MAX_IK_SAMPLES", 3)
     with pytest.raises(InvalidProblem, match=r"targets has 4 entries, above the cap 3 \(PLANNER_MAX_TASK_SAMPLES\)"):
         inverse_kinematics_along(robot, [[1.0, 0.0, 0.0]] * 4, "planar", [0.0, 0.5, -0.5])
     with pytest.raises(InvalidProblem) as caught:

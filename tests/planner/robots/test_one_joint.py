@@ -8,7 +8,7 @@ import pytest
 
 import planner
 from planner.errors import InvalidProblem
-from planner.robots import robot_from_spec
+from planner.robots import inverse_kinematics, robot_from_spec
 
 REVOLUTE = {"dh": {"joints": [{"type": "revolute", "a": 1.0}]}}
 PRISMATIC = {"dh": {"joints": [{"type": "prismatic", "alpha": 0.5, "position": [-1, 2]}]}}
@@ -82,7 +82,7 @@ def test_the_task_kinematics_and_the_inverse_kinematics_of_a_one_joint_robot():
     assert velocity.shape == acceleration.shape == (3, 1) and sigma.shape == (3,)
     assert np.abs(velocity[:, 0] - rates[:, 2]).max() < 1e-12 and np.abs(acceleration[:, 0] - accelerations[:, 2]).max() < 1e-12
     assert np.abs(sigma - 1.0).max() < 1e-12
-    found = robot.inverse_kinematics([0.0, 0.0, 0.35], "position", [0.0])
+    found = inverse_kinematics(robot, [0.0, 0.0, 0.35], "position", [0.0])
     assert found.converged and found.q.tolist() == pytest.approx([0.35], abs=1e-9)
 
 

@@ -9,7 +9,7 @@ import math
 import pytest
 
 import planner
-from planner.batching import run_chunk
+from planner.batch import run_chunk
 from planner.robots import URDFBuildRefused, robot_cache_info, robot_from_spec, urdf_builds_deferred
 from planner.robots.catalogue import ROBOT_CACHE_SIZE, robot_cache_clear, spec_key
 from planner.robots.schema import parse_robot_spec

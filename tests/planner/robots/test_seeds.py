@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from planner.robots import catalogue_robot, inverse_kinematics
+from planner.robots import catalogue_robot, inverse_kinematics, inverse_kinematics_along, task_error
 from planner.robots.closed_form import CLOSED_FORMS
 
 # seed 002 Ex. 3: A, B [m], alpha_A, alpha_B (to the surface normal), V [m/s], Omega [rad/s], T [s], L = 1 m
@@ -62,7 +62,7 @@ def test_seed_002_half_time_configuration_jacobian_and_joint_velocity():
     assert target == pytest.approx([3.2313, -1.1250, -0.6599], abs=PRINTED)
     result = inverse_kinematics(robot, target, "planar", [0.0, 1.0, 0.0])
     assert result.converged
-    assert robot.task_error(result.q, target, "planar")[0] <= 1e-9 and robot.task_error(result.q, target, "planar")[1] <= 1e-9
+    assert task_error(robot, result.q, target, "planar")[0] <= 1e-9 and task_error(robot, result.q, target, "planar")[1] <= 1e-9
     assert result.q == pytest.approx([1.3641, 2.4943, -2.0239], abs=PRINTED)
     assert np.degrees(result.q[[0, 2]]) == pytest.approx([78.15, -115.96], abs=0.005)
     jacobian = robot.task_jacobian(result.q, "planar")
@@ -98,7 +98,7 @@ def test_seed_002_task_along_the_whole_path_keeps_one_configuration_branch():
     robot = catalogue_robot("rpr-planar")
     times = np.linspace(0.0, DURATION, 201)
     targets = np.array([seed_002_task(t)[0] for t in times])
-    path = robot.inverse_kinematics_along(targets, "planar", [0.0, 1.0, 0.0], 0.5, times=times)
+    path = inverse_kinematics_along(robot, targets, "planar", [0.0, 1.0, 0.0], 0.5, times=times)
     assert not path.branch_switches and path.q[:, 1].min() > 0 and path.task_errors.max() <= 1e-9
     for q, target in zip(path.q, targets):  # eq. (18), the seed's closed form, written out here
         wx, wy = target[0] - math.cos(target[2]), target[1] - math.sin(target[2])

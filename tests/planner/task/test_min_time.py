@@ -52,3 +52,33 @@ def test_a_robot_without_limits_needs_limits():
     body.pop("initial_configuration")
     with pytest.raises(InvalidProblem, match="limits"):
         task_min_time(body)
+
+
+def test_a_method_registered_with_along_path_is_run_along_the_task_path(monkeypatch):
+    """The task min-time reads the method registry: a method that times a path given as geometry is run on the
+    joint path spline (here TOPP-RA again under another name, at a coarser grid), one without it is not_applicable."""
+    import dataclasses
+
+    from planner.min_time import methods as registry
+
+    toppra = registry.METHODS["toppra"]
+    calls = []
+
+    def along_path(path, limits, options):
+        calls.append((path.start_time, path.end_time, sorted(limits), options.gridpoints))
+        return toppra.along_path(path, limits, options)
+
+    twin = dataclasses.replace(toppra, name="toppra_twin", along_path=along_path)
+    leaves = dataclasses.replace(registry.METHODS["ruckig"], name="leaves_the_path")
+    monkeypatch.setitem(registry.METHODS, "toppra_twin", twin)
+    monkeypatch.setitem(registry.METHODS, "leaves_the_path", leaves)
+    result = task_min_time({**LINE, "gridpoints": 200})
+    methods = result["methods"]
+    assert list(methods) == list(registry.METHODS)  # every registered method answers, in the registry's order
+    assert calls == [(0.0, 1.0, ["acceleration", "velocity"], 200)]  # q(s) over s in [0, 1], the robot's joint limits
+    optimum = 2 / 1.8 + 1.8 / 2  # the bang-bang optimum on q2 (test above)
+    assert methods["toppra_twin"]["status"] == "ok" and optimum <= methods["toppra_twin"]["duration"] <= optimum * 1.02
+    assert methods["toppra_twin"]["duration"] == methods["toppra"]["duration"]  # same grid, same path: the same answer
+    assert methods["toppra_twin"]["same_path"] is True and methods["toppra_twin"]["path_samples"] == 201
+    assert methods["leaves_the_path"]["status"] == "not_applicable" and "leaves the task path" in methods["leaves_the_path"]["message"]
+    assert "toppra_twin" in methods["leaves_the_path"]["message"]  # the methods that keep the path, from the registry

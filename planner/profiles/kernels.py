@@ -1,16 +1,19 @@
-"""Compiled closed forms for the commonest profile request: one move, every joint from rest to rest, time-synchronized,
-minimum time (no ``duration``), from the profiles to the assembled pieces in one call.
+"""The profiles' compiled kernels (numba): the closed forms of the commonest profile request (one move, every joint from
+rest to rest, time-synchronized, minimum time, no ``duration``) from the profiles to the assembled pieces in one call, the
+rest-to-rest closed forms the pure-Python profiles share (the cruise velocity of a stretched double-S), and the binding-
+phase rule every profile path uses.
 
-The formulas are planner.profiles.double_s's and planner.profiles.trapezoidal's in that case (module docstrings there),
-with the same phase-rounding rules; the assembly is planner.profiles.synchronization.assemble_table's (the union of the
-joints' phase boundaries, each joint's phase Taylor-shifted to each piece and normalized by its length). Compiled with
+The formulas are those of planner.profiles.double_s and planner.profiles.trapezoidal in that case (module docstrings
+there), with the same phase-rounding rules (planner.profiles.constants); the assembly is the general path's (the union of
+the joints' phase boundaries, each joint's phase Taylor-shifted to each piece and normalized by its length). Compiled with
 numba (``cache=True``: compiled once per machine, then loaded): at a handful of joints a Python or numpy version spends
 its time in per-operation overhead (some 40 numpy calls and a few thousand interpreted float operations), which here is
 a single call. Any other request, or an input the general functions would reject (a zero displacement, a non-finite or
-non-positive limit), returns status 0: the general path answers it, with its messages.
+non-positive limit), returns None from ``rest_to_rest``: the general path answers it, with its messages.
 
 ``tests/planner/profiles/test_fast_path.py`` holds this path equal to the general one (each joint's profile built,
-stretched and assembled one by one) to 1e-12.
+stretched and assembled one by one) to 1e-12; ``tests/planner/profiles/test_compiled_kernels.py`` holds the kernels
+against plain references.
 """
 
 from __future__ import annotations
@@ -18,31 +21,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from ..limits import LIMIT_TOLERANCE
-from . import MAX_BINDING_PHASES, MERGE
-from .double_s import ROUNDING, ZERO_PHASE
-
-SHARE = 1.0 - LIMIT_TOLERANCE
-"""A value binds its limit from this share of it on (planner.limits.LIMIT_TOLERANCE)."""
-
-
-def compiled(function):
-    """numba.njit(error_model="numpy": floating-point errors give inf or NaN, as numpy's, never an exception), cached on
-    disk where numba finds a writable place (beside the source, NUMBA_CACHE_DIR, the user's cache directory). Where none
-    is (a read-only install run by a user without a home, e.g. the image under an arbitrary uid) it is compiled in each
-    process instead: numba's own cache=True would fail the import there."""
-    try:
-        return njit(cache=True, error_model="numpy")(function)
-    except RuntimeError:  # "cannot cache function ...: no locator available"
-        return njit(error_model="numpy")(function)
-
-
-PEAK_PHASES = {"double_s": (3, 1, 0), "trapezoidal": (1, 0, 0)}
-"""The phase at whose start each rest-to-rest profile first reaches its peak velocity, acceleration and jerk: double-S the
-cruise (or the single peak), the end of the first jerk phase, the first phase; trapezoidal the coast (or the peak), the
-first ramp, and its start for the jerk (0 everywhere). Later equal values (the cruise's end, the braking) are ties."""
+from ..compiled import compiled
+from .constants import MAX_BINDING_PHASES, MERGE, PEAK_PHASES, ROUNDING, SHARE, ZERO_PHASE
 
 
 @compiled
@@ -103,6 +84,36 @@ def cruise_velocity_below_full_acceleration(height, A, J, duration):
 
 
 @compiled
+def rest_to_rest_peak_velocity(height, V, A, J):
+    """Rest to rest without a cruise (the two changes cover height > 0 before reaching V), the peak velocity vp of D(vp) =
+    height in closed form [units/s]: (height sqrt(J)/2)^(2/3) when vp < A^2/J, else 2 A height / (A^2/J + sqrt((A^2/J)^2 +
+    4 A height)); at most V."""
+    full = A * A / J  # velocity change that just reaches A
+    peak = (height * math.sqrt(J) / 2.0) ** (2.0 / 3.0)
+    if peak >= full:
+        peak = 2.0 * A * height / (full + math.sqrt(full * full + 4.0 * A * height))
+    return min(peak, V)
+
+
+@compiled
+def rest_to_rest_cruise_velocity(height, A, J, duration):
+    """Rest to rest, the cruise velocity vc whose profile takes `duration` (> the minimum) [units/s], in closed form.
+
+    duration(vc) = T(vc) + height/vc decreases on (0, peak]. When vc >= A^2/J: vc/A + A/J + height/vc = duration,
+    the smaller root of vc^2 - (A duration - A^2/J) vc + A height = 0; otherwise
+    cruise_velocity_below_full_acceleration."""
+    full = A * A / J
+    jerk_time, constant_time = _change(full, A, J)
+    change = 2.0 * jerk_time + constant_time  # T(A^2/J)
+    reach = 0.5 * full * change
+    reach += reach  # D(A^2/J)
+    if reach <= height and duration <= change + change + (height - reach) / full:
+        b = A * duration - full  # both changes reach A
+        return 2.0 * A * height / (b + math.sqrt(max(b * b - 4.0 * A * height, 0.0)))
+    return cruise_velocity_below_full_acceleration(height, A, J, duration)
+
+
+@compiled
 def _moving(q0, q1, limits):
     """Every joint moves between finite positions under finite positive limits (limits: (k, dof))."""
     for j in range(q0.size):
@@ -157,11 +168,7 @@ def double_s_durations(q0, q1, V, A, J):
         if at_limit <= height:
             peak, cruise = v, (height - at_limit) / v
         else:
-            full = a * a / jerk
-            peak = (height * math.sqrt(jerk) / 2.0) ** (2.0 / 3.0)
-            if peak >= full:
-                peak = 2.0 * a * height / (full + math.sqrt(full * full + 4.0 * a * height))
-            peak, cruise = min(peak, v), 0.0
+            peak, cruise = rest_to_rest_peak_velocity(height, v, a, jerk), 0.0
         _double_s_phases(durations[j], height, peak, cruise, a, jerk)
         total = 0.0
         for p in range(7):
@@ -172,16 +179,7 @@ def double_s_durations(q0, q1, V, A, J):
     for j in range(dof):
         height, a, jerk = abs(q1[j] - q0[j]), A[j], J[j]
         if target > minimum[j] * (1.0 + ROUNDING):
-            full = a * a / jerk
-            jerk_time, constant_time = _change(full, a, jerk)
-            change = 2.0 * jerk_time + constant_time  # T(A^2/J)
-            reach = 0.5 * full * change
-            reach += reach  # D(A^2/J)
-            if reach <= height and target <= change + change + (height - reach) / full:
-                b = a * target - full  # both changes reach A: the smaller root of vc^2 - (A T - A^2/J) vc + A h = 0
-                cruise_velocity = 2.0 * a * height / (b + math.sqrt(max(b * b - 4.0 * a * height, 0.0)))
-            else:
-                cruise_velocity = cruise_velocity_below_full_acceleration(height, a, jerk, target)
+            cruise_velocity = rest_to_rest_cruise_velocity(height, a, jerk, target)
             jerk_time, constant_time = _change(cruise_velocity, a, jerk)
             covered = 0.5 * cruise_velocity * (2.0 * jerk_time + constant_time)
             covered += covered
@@ -227,14 +225,13 @@ def trapezoidal_durations(q0, q1, V, A):
 
 
 @compiled
-def assemble(start, end, breaks, rows, ends):
-    """The one PiecewisePolynomial's arrays from per-joint phases on [start, end]: breaks (dof, P+1) [s], rows (dof, P, n)
-    local power-basis coefficients, ends (3, dof) the state each joint's last phase reaches. Returns (knots (m+1,) [s],
-    coefficients (m, dof, n) in normalized time, degrees (m,), the knot states (3, m+1, dof) (each piece's start, the last
-    break from the left), a bound on every derivative coefficient D_(k+r) h^k / k! (planner.analysis.check_derivatives)).
+def shift_to_pieces(start, end, breaks, rows):
+    """Per-joint phases on [start, end] on the pieces of their union: breaks (dof, P+1) [s] (a joint with fewer phases padded
+    with zero-length ones at end), rows (dof, P, n) local power-basis coefficients. Returns (knots (m+1,) [s], coefficients
+    (m, dof, n) in the local power basis of each piece, t - knots[i]).
 
-    The union of the breaks, a break within MERGE of the duration after the one before merged; each joint's phase per
-    piece the one holding the piece's middle; its polynomial Taylor-shifted to the piece's start and scaled by h^k."""
+    The union of the phase starts, a break within MERGE of the duration after the one before merged; each joint's phase per
+    piece the one holding the piece's middle; its polynomial Taylor-shifted to the piece's start (Horner steps)."""
     dof, phases, n = rows.shape
     merge = MERGE * (end - start)
     every = np.sort(breaks[:, :-1].copy().reshape(-1))
@@ -250,35 +247,51 @@ def assemble(start, end, breaks, rows, ends):
     knots[count] = end
     knots = knots[: count + 1].copy()
     m = count
-    coefficients = np.empty((m, dof, n))
-    states = np.empty((3, m + 1, dof))
-    degrees = np.full(m, -1)  # the highest power each piece uses
-    reach = 0.0
-    shifted = np.empty(n)
+    shifted = np.empty((m, dof, n))
     for j in range(dof):
         p = 0
         for i in range(m):
-            h = knots[i + 1] - knots[i]
-            middle = knots[i] + 0.5 * h
+            middle = knots[i] + 0.5 * (knots[i + 1] - knots[i])
             while p + 1 < phases and breaks[j, p + 1] <= middle:
                 p += 1
             s = knots[i] - breaks[j, p]
             for k in range(n):
-                shifted[k] = rows[j, p, k]
-            for k in range(n - 1):  # Taylor shift to the piece's start (assemble_table's Horner steps)
+                shifted[i, j, k] = rows[j, p, k]
+            for k in range(n - 1):  # c_k <- sum_{i >= k} C(i, k) c_i s^(i - k), one power at a time
                 for power in range(n - 1, k, -1):
-                    shifted[power - 1] += s * shifted[power]
-            states[0, i, j], states[1, i, j], states[2, i, j] = shifted[0], shifted[1], 2.0 * shifted[2]
+                    shifted[i, j, power - 1] += s * shifted[i, j, power]
+    return knots, shifted
+
+
+@compiled
+def assemble(start, end, breaks, rows, ends):
+    """The one PiecewisePolynomial's arrays from per-joint phases on [start, end]: breaks (dof, P+1) [s], rows (dof, P, n)
+    local power-basis coefficients, ends (3, dof) the state each joint's last phase reaches. Returns (knots (m+1,) [s],
+    coefficients (m, dof, n) in normalized time, degrees (m,), the knot states (3, m+1, dof) (each piece's start, the last
+    break from the left), a bound on every derivative coefficient D_(k+r) h^k / k! (planner.analysis.check_derivatives)).
+
+    shift_to_pieces, then each piece's coefficients scaled by h^k (normalized time)."""
+    dof, phases, n = rows.shape
+    knots, shifted = shift_to_pieces(start, end, breaks, rows)
+    m = knots.size - 1
+    coefficients = np.empty((m, dof, n))
+    states = np.empty((3, m + 1, dof))
+    degrees = np.full(m, -1)  # the highest power each piece uses
+    reach = 0.0
+    for j in range(dof):
+        for i in range(m):
+            h = knots[i + 1] - knots[i]
+            states[0, i, j], states[1, i, j], states[2, i, j] = shifted[i, j, 0], shifted[i, j, 1], 2.0 * shifted[i, j, 2]
             scale = 1.0
             for k in range(n):
-                if not abs(shifted[k]) <= reach:  # (a NaN fails this and makes reach NaN)
-                    reach = abs(shifted[k])
-                value = shifted[k] * scale
+                if not abs(shifted[i, j, k]) <= reach:  # (a NaN fails this and makes reach NaN)
+                    reach = abs(shifted[i, j, k])
+                value = shifted[i, j, k] * scale
                 coefficients[i, j, k] = value
                 if value != 0.0 and k > degrees[i]:
                     degrees[i] = k
                 scale *= h
-    for i in range(m):  # a piece where no power is used keeps the full degree (assemble_table); none goes below 1
+    for i in range(m):  # a piece where no power is used keeps the full degree; none goes below 1
         degrees[i] = n - 1 if degrees[i] < 0 else max(degrees[i], 1)
     for r in range(3):
         for j in range(dof):
@@ -371,9 +384,9 @@ def _rest_to_rest(double_s, start_time, q0, q1, limits, peak_phases):
     return False, none, 0.0, none, empty, index, empty, 0.0, index, index, none, none, np.empty((3, dof)), np.empty((3, dof))
 
 
-def rest_to_rest(name: str, start_time: float, q0: np.ndarray, q1: np.ndarray, limits: np.ndarray):
-    """The time-synchronized minimum-time profile ``name`` ("double_s" | "trapezoidal") of a rest-to-rest move from
-    start_time [s], q0 -> q1 (dof,) each, limits (k, dof) the profile's own (velocity, acceleration[, jerk]), assembled,
+def rest_to_rest(start_time: float, q0: np.ndarray, q1: np.ndarray, limits: np.ndarray):
+    """The time-synchronized minimum-time profile of a rest-to-rest move, jerk-limited (double-S) when ``limits`` has a
+    jerk row, from start_time [s], q0 -> q1 (dof,) each, limits (k, dof) the profile's own (velocity, acceleration[, jerk]), assembled,
     with its binding phases and exact peaks, in one compiled call: (minimum (dof,) [s], the common duration [s], then
     assemble's (knots, coefficients, degrees, knot states, derivative bound), binding_phases' (joints, quantities,
     starts, ends), and the peaks in planner.analysis.peaks' form {quantity: (signed values, instants)}), or None (the
@@ -382,7 +395,8 @@ def rest_to_rest(name: str, start_time: float, q0: np.ndarray, q1: np.ndarray, l
     The peaks: velocity, acceleration and jerk each at the start of its phase in PEAK_PHASES (where the profile first
     reaches it; the velocity's extremes lie where the acceleration is 0, at breaks, the acceleration is piecewise linear,
     the jerk piecewise constant), the value from the phase's own coefficients."""
-    found = _rest_to_rest(name == "double_s", start_time, q0, q1, limits, PEAK_PHASES[name])
+    jerk_limited = limits.shape[0] == 3
+    found = _rest_to_rest(jerk_limited, start_time, q0, q1, limits, PEAK_PHASES[jerk_limited])
     if not found[0]:
         return None
     values, instants = found[12].tolist(), found[13].tolist()
@@ -392,7 +406,10 @@ def rest_to_rest(name: str, start_time: float, q0: np.ndarray, q1: np.ndarray, l
 
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel, so that no request pays for it: a one-joint move of each kind."""
-    for name, limits in (("double_s", [[1.0], [2.0], [10.0]]), ("trapezoidal", [[1.0], [2.0]])):
-        rest_to_rest(name, 0.0, np.zeros(1), np.ones(1), np.array(limits))
+    for limits in ([[1.0], [2.0], [10.0]], [[1.0], [2.0]]):  # jerk-limited and not
+        rest_to_rest(0.0, np.zeros(1), np.ones(1), np.array(limits))
     cruise_velocity_below_full_acceleration(1.0, 2.0, 10.0, 5.0)
+    rest_to_rest_cruise_velocity(1.0, 2.0, 10.0, 5.0)
+    rest_to_rest_peak_velocity(1.0, 1.0, 2.0, 10.0)
     binding_phases(np.zeros((1, 2)), np.zeros((1, 1, 4)), np.ones((3, 1)))
+    shift_to_pieces(0.0, 1.0, np.array([[0.0, 1.0]]), np.zeros((1, 1, 4)))  # the general path's assembly
