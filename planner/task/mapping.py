@@ -161,9 +161,9 @@ def sampled_jerk(times: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class PointwiseResult:
-    """IK at every sample. times (K,) [s]; target (TaskSamples, timed); joints (JointSamples); sigma (K,) sigma_min(J);
-    ik (IKPath) at ik_times; ik_notes; knot_times (the samples); motion (the timed path)."""
+class MappedMotion:
+    """What both mappings give. times (K,) [s] (the samples); target (TaskSamples, timed); joints (JointSamples);
+    sigma (K,) sigma_min(J); ik (IKPath) at ik_times; ik_notes; knot_times; motion (the timed path)."""
 
     setting: MappingSetting
     times: np.ndarray
@@ -175,6 +175,12 @@ class PointwiseResult:
     ik_notes: list[str]
     knot_times: np.ndarray
     motion: TimedPath
+
+
+@dataclass(frozen=True)
+class PointwiseResult(MappedMotion):
+    """IK at every sample (MappedMotion; knot_times: the samples)."""
+
     joint_plan: ClassVar[None] = None
     peaks_from: ClassVar[str] = "samples"
     rescalable: ClassVar[bool] = True
@@ -258,21 +264,11 @@ class PointwiseMapping:
 
 
 @dataclass(frozen=True)
-class JointSplineResult:
-    """IK at the knots, a joint-space family through them. times (K,) [s] (the joint plan's samples); target;
-    joints; sigma (K,); ik (IKPath) at ik_times; ik_notes; knot_times (N,); joint_body (the family's body);
-    joint_plan (planner.Plan); motion (the timed path, its law scaled as the joint plan's when that was applied)."""
+class JointSplineResult(MappedMotion):
+    """IK at the knots, a joint-space family through them (MappedMotion: times are the joint plan's samples,
+    knot_times (N,) the knots, motion's law scaled as the joint plan's when that was applied); joint_body (the
+    family's body); joint_plan (planner.Plan)."""
 
-    setting: MappingSetting
-    times: np.ndarray
-    target: TaskSamples
-    joints: JointSamples
-    sigma: np.ndarray
-    ik: IKPath
-    ik_times: np.ndarray
-    ik_notes: list[str]
-    knot_times: np.ndarray
-    motion: TimedPath
     joint_body: dict
     joint_plan: object
     peaks_from: ClassVar[str] = "exact"
