@@ -14,6 +14,18 @@ from .compiled import compiled
 
 
 @compiled
+def horner_at(stack, width, r, s, j, x):
+    """planner.trajectory.horner's steps on stack[:width, r, s, j] (power first) at x: the value of d^r q / dt^r there."""
+    if width == 1:
+        return stack[0, r, s, j] + 0.0  # horner's c[0] + zeros_like(x)
+    v = stack[width - 1, r, s, j] * x
+    for p in range(width - 2, 0, -1):
+        v += stack[p, r, s, j]
+        v *= x
+    return v + stack[0, r, s, j]
+
+
+@compiled
 def largest_linear_candidates(stack, orders, width, breaks, intervals, value, time):
     """PiecewisePolynomial.peaks where the next derivative of every order is linear or zero (n - 3 <= r < n: a cubic's
     velocity, acceleration and jerk), into value and time (R, dof): PiecewisePolynomial._candidates' tau (0, 1 and, where it is linear, the next derivative's root
@@ -35,14 +47,7 @@ def largest_linear_candidates(stack, orders, width, breaks, intervals, value, ti
                         root = -(stack[0, r + 1, s, j] / stack[1, r + 1, s, j])
                         x = 1.0 if root != root else min(root, 1.0)
                         x = max(x, 0.0)
-                    if width == 1:
-                        v = stack[0, r, s, j] + 0.0  # horner's c[0] + zeros_like(x)
-                    else:
-                        v = stack[width - 1, r, s, j] * x
-                        for p in range(width - 2, 0, -1):
-                            v += stack[p, r, s, j]
-                            v *= x
-                        v += stack[0, r, s, j]
+                    v = horner_at(stack, width, r, s, j, x)
                     magnitude = abs(v)
                     if magnitude > largest or magnitude != magnitude:
                         largest, chosen, at = magnitude, v, x * intervals[s] + breaks[s]
@@ -76,15 +81,7 @@ def sampled_values(stack, breaks, spans, times, out):
         x = (time - breaks[i]) / spans[i]
         for r in range(used):
             for j in range(dof):
-                if n == 1:
-                    v = stack[0, r, i, j] + 0.0  # horner's c[0] + zeros_like(x)
-                else:
-                    v = stack[n - 1, r, i, j] * x
-                    for p in range(n - 2, 0, -1):
-                        v += stack[p, r, i, j]
-                        v *= x
-                    v += stack[0, r, i, j]
-                out[r, t, j] = v
+                out[r, t, j] = horner_at(stack, n, r, i, j, x)
     return None
 
 
